@@ -1,0 +1,9 @@
+//! `powerjam generate` (being written).
+
+/// Arguments of `powerjam generate`.
+#[derive(Debug, clap::Args)]
+pub struct Args {}
+
+pub fn run(_args: Args) -> anyhow::Result<()> {
+    anyhow::bail!("powerjam generate is not available in this build yet")
+}

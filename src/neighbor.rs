@@ -1,0 +1,552 @@
+//! Size-aware neighbor lists for broad size distributions.
+//!
+//! With diameters spanning a factor λ, one bin grid sized for the largest particle puts O(λᵈ)
+//! small particles in every bin and makes a list build cost O(N λᵈ). Following LAMMPS
+//! `neighbor multi` with `neigh_modify collection/interval` (Ogarko & Luding 2012; Shire et al.
+//! 2021), particles are split into *collections* by diameter (geometric intervals of ratio 2–3),
+//! each collection has its own bin grid with bins as wide as its largest cut-off, and a particle
+//! searches only its own collection and the larger ones. A pair is therefore found once, from
+//! its smaller member, by a 3ᵈ stencil in the larger member's grid: the cost is
+//! O(N · collections · 3ᵈ) = O(N log λ).
+//!
+//! Bins live in reduced coordinates of the size-reduced cell (see [`crate::cell`]): a bin of
+//! reduced width `1/nₐ` along axis `a` spans the perpendicular distance `wₐ/nₐ`, so choosing
+//! `nₐ = ⌊wₐ / cut⌋` makes the ±1 stencil complete for any tilt.
+//!
+//! The list is a half list (each pair once) in compressed rows, valid while no pair absent from
+//! it can have come into contact. [`NeighborList::needs_rebuild`] tests a rigorous bound that
+//! covers both particle motion and box deformation: with `A = H H₀⁻¹` the affine map of the box
+//! since the build and `u` the largest non-affine displacement, a pair absent at build (farther
+//! than `(Dᵢ+Dⱼ)/2 + skin`) is still apart while `2u + ‖A − I‖ (D_max + skin) ≤ skin`.
+
+use rayon::prelude::*;
+
+use crate::cell::{Cell, Matrix, Vector};
+use crate::error::{Error, Result};
+
+/// Parameters of the list.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NeighborSettings {
+    /// Verlet skin added to every contact distance `(Dᵢ + Dⱼ)/2` (LAMMPS `neighbor 0.3 multi`).
+    pub skin: f64,
+    /// Ratio between the upper bounds of consecutive collections (2–3 works well).
+    pub collection_ratio: f64,
+}
+
+impl Default for NeighborSettings {
+    fn default() -> Self {
+        NeighborSettings {
+            skin: 0.3,
+            collection_ratio: 2.0,
+        }
+    }
+}
+
+/// Diameter collections: collection `c` holds diameters in `(upper[c-1], upper[c]]`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Collections {
+    /// Upper diameter bound of each collection; the last is the largest diameter.
+    pub upper: Vec<f64>,
+}
+
+impl Collections {
+    /// Geometric intervals of ratio `ratio` from `dmin` up to `dmax`.
+    pub fn geometric(dmin: f64, dmax: f64, ratio: f64) -> Self {
+        let n = if dmax > dmin {
+            ((dmax / dmin).ln() / ratio.ln()).ceil().max(1.0) as usize
+        } else {
+            1
+        };
+        let upper = (0..n)
+            .map(|c| {
+                if c + 1 == n {
+                    dmax
+                } else {
+                    dmin * ratio.powi(c as i32 + 1)
+                }
+            })
+            .collect();
+        Collections { upper }
+    }
+
+    /// Collection of diameter `d`.
+    pub fn of(&self, d: f64) -> usize {
+        self.upper
+            .partition_point(|&u| u < d)
+            .min(self.upper.len() - 1)
+    }
+
+    /// Number of collections.
+    pub fn len(&self) -> usize {
+        self.upper.len()
+    }
+    /// Never true: there is always at least one collection.
+    pub fn is_empty(&self) -> bool {
+        self.upper.is_empty()
+    }
+}
+
+/// Bins of one collection over the unit cube of reduced coordinates.
+#[derive(Debug)]
+struct BinGrid<const D: usize> {
+    n: [usize; D],
+    /// Compressed rows: members of bin `b` are `members[start[b]..start[b+1]]`.
+    start: Vec<u32>,
+    members: Vec<u32>,
+}
+
+/// Cap on bins per collection (memory bound); fewer, fuller bins stay correct.
+const MAX_BINS: usize = 1 << 26;
+
+impl<const D: usize> BinGrid<D> {
+    fn new(widths: &Vector<D>, bin_extent: f64, s: &[Vector<D>], members: &[u32]) -> Self {
+        let mut n = [1usize; D];
+        for a in 0..D {
+            n[a] = ((widths[a] / bin_extent).floor() as usize).max(1);
+        }
+        while n.iter().product::<usize>() > MAX_BINS {
+            for v in n.iter_mut() {
+                *v = (*v / 2).max(1);
+            }
+        }
+        let nbins: usize = n.iter().product();
+        let mut count = vec![0u32; nbins + 1];
+        let bin_of: Vec<usize> = members
+            .iter()
+            .map(|&i| flat(&n, &bin_coords(&n, &s[i as usize])))
+            .collect();
+        for &b in &bin_of {
+            count[b + 1] += 1;
+        }
+        for b in 0..nbins {
+            count[b + 1] += count[b];
+        }
+        let mut fill = count.clone();
+        let mut sorted = vec![0u32; members.len()];
+        for (k, &b) in bin_of.iter().enumerate() {
+            sorted[fill[b] as usize] = members[k];
+            fill[b] += 1;
+        }
+        BinGrid {
+            n,
+            start: count,
+            members: sorted,
+        }
+    }
+
+    /// Distinct bins of the ±1 stencil around the bin holding `s` (fewer than 3ᵈ when an axis
+    /// has fewer than three bins, so no bin is visited twice).
+    fn stencil(&self, s: &Vector<D>, out: &mut Vec<usize>) {
+        out.clear();
+        let c = bin_coords(&self.n, s);
+        let mut span = [3usize; D];
+        let mut first = [0isize; D];
+        for a in 0..D {
+            if self.n[a] < 3 {
+                span[a] = self.n[a];
+                first[a] = -(c[a] as isize);
+            } else {
+                first[a] = -1;
+            }
+        }
+        let total: usize = span.iter().product();
+        for k in 0..total {
+            let mut m = k;
+            let mut cc = [0usize; D];
+            for a in 0..D {
+                let off = (m % span[a]) as isize + first[a];
+                m /= span[a];
+                cc[a] = (c[a] as isize + off).rem_euclid(self.n[a] as isize) as usize;
+            }
+            out.push(flat(&self.n, &cc));
+        }
+    }
+
+    fn bin(&self, b: usize) -> &[u32] {
+        &self.members[self.start[b] as usize..self.start[b + 1] as usize]
+    }
+}
+
+fn bin_coords<const D: usize>(n: &[usize; D], s: &Vector<D>) -> [usize; D] {
+    let mut c = [0usize; D];
+    for a in 0..D {
+        c[a] = ((s[a] * n[a] as f64) as usize).min(n[a] - 1);
+    }
+    c
+}
+
+fn flat<const D: usize>(n: &[usize; D], c: &[usize; D]) -> usize {
+    let mut f = 0;
+    for a in (0..D).rev() {
+        f = f * n[a] + c[a];
+    }
+    f
+}
+
+#[derive(Debug)]
+/// Half neighbor list in compressed rows: the neighbors `j` of `i` are [`NeighborList::of`]`(i)`;
+/// every pair closer than `(Dᵢ + Dⱼ)/2 + skin` at build time appears exactly once.
+pub struct NeighborList<const D: usize> {
+    start: Vec<u32>,
+    list: Vec<u32>,
+    settings: NeighborSettings,
+    collections: Collections,
+    dmax: f64,
+    ref_positions: Vec<Vector<D>>,
+    ref_cell: Cell<D>,
+    ref_h_inv: Matrix<D>,
+}
+
+impl<const D: usize> NeighborList<D> {
+    /// Builds the list for particles at `positions` (Cartesian, wrapped or not) with `diameters`.
+    pub fn build(
+        cell: &Cell<D>,
+        positions: &[Vector<D>],
+        diameters: &[f64],
+        settings: NeighborSettings,
+    ) -> Result<Self> {
+        let n = positions.len();
+        assert_eq!(n, diameters.len());
+        if !(settings.skin.is_finite() && settings.skin >= 0.0) {
+            return Err(Error::Param(format!(
+                "neighbor skin {} must be a non-negative number",
+                settings.skin
+            )));
+        }
+        if !(settings.collection_ratio.is_finite() && settings.collection_ratio > 1.0) {
+            return Err(Error::Param(format!(
+                "collection ratio {} must exceed 1 (2–3 is efficient)",
+                settings.collection_ratio
+            )));
+        }
+        if n > u32::MAX as usize - 1 {
+            return Err(Error::Param(format!(
+                "{n} particles exceed the 2^32 neighbor-list limit"
+            )));
+        }
+        let dmin = diameters.iter().cloned().fold(f64::INFINITY, f64::min);
+        let dmax = diameters.iter().cloned().fold(0.0, f64::max);
+        let reach = dmax + settings.skin;
+        if n > 0 && reach >= cell.min_image_radius() {
+            return Err(Error::Geometry(format!(
+                "the cell is too small for its largest particle: the largest cut-off D_max + skin = \
+                 {reach:.6} must stay below half the smallest perpendicular cell width ({:.6}); \
+                 replicate the cell or use fewer large particles",
+                cell.min_image_radius()
+            )));
+        }
+        let collections = if n == 0 {
+            Collections { upper: vec![1.0] }
+        } else {
+            Collections::geometric(dmin, dmax, settings.collection_ratio)
+        };
+        let bcell = cell.size_reduced();
+        let s: Vec<Vector<D>> = positions
+            .par_iter()
+            .map(|r| bcell.wrapped_reduced(r))
+            .collect();
+        let class: Vec<u8> = diameters.iter().map(|&d| collections.of(d) as u8).collect();
+        let widths = bcell.perpendicular_widths();
+        let grids: Vec<BinGrid<D>> = (0..collections.len())
+            .map(|c| {
+                let members: Vec<u32> = (0..n as u32)
+                    .filter(|&i| class[i as usize] as usize == c)
+                    .collect();
+                BinGrid::new(&widths, collections.upper[c] + settings.skin, &s, &members)
+            })
+            .collect();
+        let h = *bcell.h();
+        let skin = settings.skin;
+
+        // rows in parallel chunks, then stitched into one compressed array
+        let chunk = 4096;
+        let rows: Vec<(Vec<u32>, Vec<u32>)> = (0..n)
+            .collect::<Vec<_>>()
+            .par_chunks(chunk)
+            .map(|idx| {
+                let mut counts = Vec::with_capacity(idx.len());
+                let mut list = Vec::new();
+                let mut stencil = Vec::with_capacity(27);
+                for &i in idx {
+                    let before = list.len();
+                    let ci = class[i] as usize;
+                    let si = s[i];
+                    let di = diameters[i];
+                    for (cj, grid) in grids.iter().enumerate().skip(ci) {
+                        grid.stencil(&si, &mut stencil);
+                        for &b in &stencil {
+                            for &j in grid.bin(b) {
+                                let j = j as usize;
+                                if cj == ci && j <= i {
+                                    continue;
+                                }
+                                let mut ds = s[j] - si;
+                                for a in 0..D {
+                                    ds[a] -= ds[a].round();
+                                }
+                                let dr = h * ds;
+                                let cut = 0.5 * (di + diameters[j]) + skin;
+                                if dr.norm_squared() < cut * cut {
+                                    list.push(j as u32);
+                                }
+                            }
+                        }
+                    }
+                    counts.push((list.len() - before) as u32);
+                }
+                (counts, list)
+            })
+            .collect();
+        let total: usize = rows.iter().map(|r| r.1.len()).sum();
+        let mut start = Vec::with_capacity(n + 1);
+        let mut list = Vec::with_capacity(total);
+        start.push(0u32);
+        for (counts, l) in rows {
+            let mut acc = *start.last().unwrap();
+            for c in counts {
+                acc += c;
+                start.push(acc);
+            }
+            list.extend_from_slice(&l);
+        }
+        if total >= u32::MAX as usize {
+            return Err(Error::Param(format!(
+                "{total} neighbor pairs exceed the 2^32 limit"
+            )));
+        }
+        Ok(NeighborList {
+            start,
+            list,
+            settings,
+            collections,
+            dmax,
+            ref_positions: positions.to_vec(),
+            ref_cell: cell.clone(),
+            ref_h_inv: *cell.h_inv(),
+        })
+    }
+
+    /// Neighbors `j` of particle `i` listed with `i` (each pair appears under one member only).
+    #[inline]
+    pub fn of(&self, i: usize) -> &[u32] {
+        &self.list[self.start[i] as usize..self.start[i + 1] as usize]
+    }
+
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.start.len() - 1
+    }
+    /// True for an empty system.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Number of listed pairs.
+    pub fn pair_count(&self) -> usize {
+        self.list.len()
+    }
+
+    /// Row offsets and the flat neighbor array (for kernels that walk the list directly).
+    pub fn raw(&self) -> (&[u32], &[u32]) {
+        (&self.start, &self.list)
+    }
+
+    /// All pairs `(i, j)`, each once.
+    pub fn pairs(&self) -> impl Iterator<Item = (usize, usize)> + '_ {
+        (0..self.len()).flat_map(move |i| self.of(i).iter().map(move |&j| (i, j as usize)))
+    }
+
+    /// The settings it was built with.
+    pub fn settings(&self) -> &NeighborSettings {
+        &self.settings
+    }
+
+    /// The diameter collections used for binning.
+    pub fn collections(&self) -> &Collections {
+        &self.collections
+    }
+
+    /// True when the list may miss a contact for particles now at `positions` in `cell`
+    /// (see the module docs for the bound).
+    pub fn needs_rebuild(&self, cell: &Cell<D>, positions: &[Vector<D>]) -> bool {
+        if positions.len() != self.ref_positions.len() {
+            return true;
+        }
+        let a = cell.h() * self.ref_h_inv;
+        let strain = (a - Matrix::<D>::identity()).norm();
+        let budget = self.settings.skin - strain * (self.dmax + self.settings.skin);
+        if budget <= 0.0 {
+            return !positions.is_empty();
+        }
+        let half = 0.5 * budget;
+        let lo0 = *self.ref_cell.lo();
+        let lo = *cell.lo();
+        let limit = half * half;
+        positions
+            .par_iter()
+            .zip(self.ref_positions.par_iter())
+            .any(|(r, r0)| {
+                let affine = lo + a * (r0 - lo0);
+                cell.minimum_image(&(r - affine)).norm_squared() > limit
+            })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::psd::PowerLaw;
+    use rand::{Rng, SeedableRng};
+    use std::collections::BTreeSet;
+
+    fn random_system<const D: usize>(
+        seed: u64,
+        n: usize,
+        lambda: f64,
+        tilts: &[f64],
+        side: f64,
+    ) -> (Cell<D>, Vec<Vector<D>>, Vec<f64>) {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let law = PowerLaw::new(2.8, lambda).unwrap();
+        let d = law.sample(n, &mut rng);
+        let cell =
+            Cell::<D>::new(Vector::<D>::repeat(-3.0), Vector::<D>::repeat(side), tilts).unwrap();
+        // some points outside the cell, to exercise wrapping
+        let pos = (0..n)
+            .map(|_| cell.to_cartesian(&Vector::<D>::from_fn(|_, _| rng.random_range(-0.2..1.2))))
+            .collect();
+        (cell, pos, d)
+    }
+
+    fn brute<const D: usize>(
+        cell: &Cell<D>,
+        pos: &[Vector<D>],
+        d: &[f64],
+        skin: f64,
+    ) -> BTreeSet<(usize, usize)> {
+        let mut set = BTreeSet::new();
+        for i in 0..pos.len() {
+            for j in i + 1..pos.len() {
+                let dr = cell.minimum_image(&(pos[j] - pos[i]));
+                if dr.norm() < 0.5 * (d[i] + d[j]) + skin {
+                    set.insert((i, j));
+                }
+            }
+        }
+        set
+    }
+
+    fn listed<const D: usize>(nl: &NeighborList<D>) -> BTreeSet<(usize, usize)> {
+        let mut set = BTreeSet::new();
+        for (i, j) in nl.pairs() {
+            let key = (i.min(j), i.max(j));
+            assert!(set.insert(key), "pair {key:?} listed twice");
+        }
+        set
+    }
+
+    #[test]
+    fn matches_brute_force_3d_triclinic() {
+        for (seed, tilts) in [
+            (1u64, [0.0, 0.0, 0.0]),
+            (2, [20.0, -15.0, 18.0]),
+            (3, [31.0, 7.0, -25.0]),
+        ] {
+            let (cell, pos, d) = random_system::<3>(seed, 1500, 6.0, &tilts, 40.0);
+            let nl = NeighborList::build(&cell, &pos, &d, NeighborSettings::default()).unwrap();
+            assert_eq!(listed(&nl), brute(&cell, &pos, &d, 0.3), "tilts {tilts:?}");
+        }
+    }
+
+    #[test]
+    fn matches_brute_force_2d_triclinic_wide_sizes() {
+        for (seed, tilt) in [(4u64, 0.0), (5, 60.0), (6, -110.0)] {
+            let (cell, pos, d) = random_system::<2>(seed, 3000, 25.0, &[tilt], 120.0);
+            for ratio in [2.0, 3.0] {
+                let s = NeighborSettings {
+                    skin: 0.5,
+                    collection_ratio: ratio,
+                };
+                let nl = NeighborList::build(&cell, &pos, &d, s).unwrap();
+                assert_eq!(listed(&nl), brute(&cell, &pos, &d, 0.5));
+            }
+        }
+    }
+
+    #[test]
+    fn few_bins_per_axis_do_not_double_count() {
+        // the largest collection has one or two bins per axis
+        let (cell, pos, d) = random_system::<3>(7, 400, 9.0, &[1.0, 2.0, -3.0], 20.0);
+        let nl = NeighborList::build(
+            &cell,
+            &pos,
+            &d,
+            NeighborSettings {
+                skin: 0.0,
+                collection_ratio: 2.0,
+            },
+        )
+        .unwrap();
+        assert_eq!(listed(&nl), brute(&cell, &pos, &d, 0.0));
+    }
+
+    #[test]
+    fn too_small_cell_is_refused() {
+        let cell = Cell::<3>::cube(10.0).unwrap();
+        let pos = vec![Vector::<3>::zeros(), Vector::<3>::repeat(1.0)];
+        let e = NeighborList::build(&cell, &pos, &[5.0, 1.0], NeighborSettings::default());
+        assert!(e.unwrap_err().to_string().contains("too small"));
+    }
+
+    #[test]
+    fn rebuild_bound_catches_motion_and_strain() {
+        let (cell, pos, d) = random_system::<3>(8, 500, 4.0, &[1.0, 0.0, 0.5], 30.0);
+        let nl = NeighborList::build(&cell, &pos, &d, NeighborSettings::default()).unwrap();
+        assert!(!nl.needs_rebuild(&cell, &pos));
+        let mut moved = pos.clone();
+        moved[17][0] += 0.1; // below half the skin
+        assert!(!nl.needs_rebuild(&cell, &moved));
+        moved[17][0] += 0.1; // now beyond
+        assert!(nl.needs_rebuild(&cell, &moved));
+        // a whole-cell translation by a lattice vector is no motion at all
+        let shifted: Vec<_> = pos.iter().map(|r| r + cell.h().column(1)).collect();
+        assert!(!nl.needs_rebuild(&cell, &shifted));
+        // an affine compression moves particles with the box: only the strain term counts
+        let mut h = *cell.h();
+        h *= 1.0 - 1e-4;
+        let c2 = cell.with_h(h).unwrap();
+        let remapped: Vec<_> = pos
+            .iter()
+            .map(|r| c2.to_cartesian(&cell.to_reduced(r)))
+            .collect();
+        assert!(!nl.needs_rebuild(&c2, &remapped));
+        h *= 0.9;
+        let c3 = cell.with_h(h).unwrap();
+        let remapped: Vec<_> = pos
+            .iter()
+            .map(|r| c3.to_cartesian(&cell.to_reduced(r)))
+            .collect();
+        assert!(nl.needs_rebuild(&c3, &remapped));
+    }
+
+    #[test]
+    fn stays_complete_until_rebuild_is_requested() {
+        // random walk: whenever needs_rebuild says no, every contact is still listed
+        let (cell, mut pos, d) = random_system::<2>(9, 800, 5.0, &[3.0], 60.0);
+        let nl = NeighborList::build(&cell, &pos, &d, NeighborSettings::default()).unwrap();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(10);
+        let listed = listed(&nl);
+        for _ in 0..200 {
+            for r in pos.iter_mut() {
+                r[0] += rng.random_range(-0.01..0.01);
+                r[1] += rng.random_range(-0.01..0.01);
+            }
+            if nl.needs_rebuild(&cell, &pos) {
+                break;
+            }
+            for pair in brute(&cell, &pos, &d, 0.0) {
+                assert!(listed.contains(&pair));
+            }
+        }
+    }
+}
