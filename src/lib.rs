@@ -24,6 +24,7 @@ pub mod output;
 pub mod packing;
 pub mod plot;
 pub mod progress;
+pub mod protocol;
 pub mod psd;
 pub mod sq;
 pub mod validate;
