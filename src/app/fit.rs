@@ -1,9 +1,134 @@
-//! `powerjam fit` (being written).
+//! `powerjam fit`: the fractal dimension d_f from `S(q) ~ q^−d_f`.
+//!
+//! Weighted least squares of ln S on ln q over `--qmin … --qmax` (default the paper's
+//! 0.08–0.8), or over the window found by `--auto`, which refuses with "no fractal regime: …"
+//! when the constant-slope range is too short. Reports d_f with its regression, bootstrap and
+//! window-variation errors, the window and its width in decades.
+
+use std::path::PathBuf;
+
+use serde::Serialize;
+
+use crate::app::plot::{sq_chart, WindowArgs};
+use crate::fractal::{auto_fit, fit_power_law, Curve, LocalSlopes, PowerLawFit};
 
 /// Arguments of `powerjam fit`.
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// S(q) table (CSV with columns q, S and optionally err/sem and count).
+    pub file: PathBuf,
+    #[command(flatten)]
+    pub window: WindowArgs,
+    /// Print the result as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+    /// Write the result as JSON here.
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
+    /// Draw S(q) with the fit and its window (.png or .svg).
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
+    /// Write the local slopes d ln S / d ln q as CSV here (with --auto).
+    #[arg(long, requires = "auto")]
+    pub local_slopes: Option<PathBuf>,
+}
 
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("powerjam fit is not available in this build yet")
+#[derive(Serialize)]
+struct Report<'a> {
+    file: String,
+    #[serde(flatten)]
+    fit: &'a PowerLawFit,
+    /// "explicit", "paper-default" or "auto".
+    window_source: &'static str,
+}
+
+#[derive(Serialize)]
+struct SlopeRow {
+    q: f64,
+    local_slope: f64,
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let curve = Curve::read_csv(&args.file)?;
+    let (fit, source, local): (PowerLawFit, &str, Option<LocalSlopes>) = if args.window.auto {
+        let (f, w) = auto_fit(&curve, &args.window.auto_window()).map_err(|e| {
+            // still leave the local slopes behind: they show why
+            if let Some(path) = &args.local_slopes {
+                let l = crate::fractal::local_slopes(&curve, args.window.local_decades);
+                let _ = write_slopes(path, &l);
+            }
+            anyhow::anyhow!("{}: {e}", args.file.display())
+        })?;
+        (f, "auto", Some(w.local))
+    } else {
+        let (a, b) = args.window.explicit();
+        let source = if args.window.qmin.is_none() && args.window.qmax.is_none() {
+            "paper-default"
+        } else {
+            "explicit"
+        };
+        let f = fit_power_law(&curve, a, b)
+            .map_err(|e| anyhow::anyhow!("{}: {e}", args.file.display()))?;
+        (f, source, None)
+    };
+    if let (Some(path), Some(l)) = (&args.local_slopes, &local) {
+        write_slopes(path, l)?;
+    }
+    let report = Report {
+        file: args.file.display().to_string(),
+        fit: &fit,
+        window_source: source,
+    };
+    if let Some(path) = &args.output {
+        crate::output::write_json(path, &report)?;
+    }
+    if let Some(path) = &args.plot {
+        sq_chart(
+            &curve.label,
+            std::slice::from_ref(&curve),
+            &[Some(fit.clone())],
+        )
+        .save(path)?;
+    }
+    if args.json {
+        crate::app::print_json(&report)?;
+    } else {
+        println!(
+            "{}: d_f = {:.4} ± {:.4}   (regression {:.4}, bootstrap {:.4}, window variation {:.4})",
+            args.file.display(),
+            fit.d_f,
+            fit.uncertainty,
+            fit.stderr,
+            fit.bootstrap_err,
+            fit.window_err
+        );
+        println!(
+            "  window {:.5} ≤ q ≤ {:.5} ({:.2} decades, {} points, {}{}), S ≈ {:.4e} q^-d_f, χ²_red = {:.3}",
+            fit.q_min,
+            fit.q_max,
+            fit.decades,
+            fit.points,
+            source,
+            match fit.weighting {
+                crate::fractal::Weighting::StandardError => ", weighted by standard errors",
+                crate::fractal::Weighting::VectorCount => ", weighted by vector counts",
+                crate::fractal::Weighting::Uniform => ", unweighted",
+            },
+            fit.amplitude,
+            fit.chi2_red
+        );
+        if let Some(p) = &args.plot {
+            println!("  wrote {}", p.display());
+        }
+    }
+    Ok(())
+}
+
+fn write_slopes(path: &std::path::Path, l: &LocalSlopes) -> crate::Result<()> {
+    let rows: Vec<SlopeRow> =
+        l.q.iter()
+            .zip(&l.slope)
+            .map(|(&q, &s)| SlopeRow { q, local_slope: s })
+            .collect();
+    crate::output::write_csv(path, &rows)
 }

@@ -1,9 +1,369 @@
-//! `powerjam plot` (being written).
+//! `powerjam plot`: charts of the tables the other subcommands write.
+//!
+//! - `plot sq A.csv [B.csv …]`: S(q) on log–log axes with error bars, each curve's fitted power
+//!   law (dashed) and the fit window shaded. Two curves of one packing, with and without rattlers
+//!   (`powerjam sq --exclude-rattlers`), on one chart give the paper's last figure.
+//! - `plot series thermo.csv`: any numeric columns against `step` (φ and P of a jamming run).
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+
+use crate::fractal::{auto_fit, fit_power_law, AutoWindow, Curve, PowerLawFit};
+use crate::plot::{Chart, Series, Style};
 
 /// Arguments of `powerjam plot`.
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+pub struct Args {
+    #[command(subcommand)]
+    pub what: What,
+}
 
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("powerjam plot is not available in this build yet")
+#[derive(Debug, clap::Subcommand)]
+pub enum What {
+    /// S(q) curves, log–log, with fitted power laws and their windows.
+    Sq(SqArgs),
+    /// Numeric columns of a CSV (e.g. the thermo table of `powerjam jam`) against a step column.
+    Series(SeriesArgs),
+}
+
+/// Fit window options shared by `fit` and `plot sq`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct WindowArgs {
+    /// Lower end of the fit window.
+    #[arg(long)]
+    pub qmin: Option<f64>,
+    /// Upper end of the fit window.
+    #[arg(long)]
+    pub qmax: Option<f64>,
+    /// Find the window: the widest range between 2π/λ and --q-hi where the local slope is
+    /// constant within --slope-tol.
+    #[arg(long, conflicts_with_all = ["qmin", "qmax"])]
+    pub auto: bool,
+    /// Largest size ratio λ, setting the lower end 2π/λ of the automatic search (default: the
+    /// smallest q of the data).
+    #[arg(long, requires = "auto")]
+    pub lambda: Option<f64>,
+    /// Upper end of the automatic search.
+    #[arg(long, default_value_t = 1.0, requires = "auto")]
+    pub q_hi: f64,
+    /// Local slopes must stay within ± this of each other's midpoint.
+    #[arg(long, default_value_t = 0.1, requires = "auto")]
+    pub slope_tol: f64,
+    /// Narrowest acceptable fractal regime, in decades.
+    #[arg(long, default_value_t = 0.6, requires = "auto")]
+    pub min_decades: f64,
+    /// Width of the sliding window of the local slope, in decades.
+    #[arg(long, default_value_t = 0.25, requires = "auto")]
+    pub local_decades: f64,
+}
+
+/// The paper's window for 3d packings, used when neither `--qmin/--qmax` nor `--auto` is given.
+pub const PAPER_WINDOW: (f64, f64) = (0.08, 0.8);
+
+impl WindowArgs {
+    /// Settings of the automatic search.
+    pub fn auto_window(&self) -> AutoWindow {
+        AutoWindow {
+            q_lo: self.lambda.map(|l| std::f64::consts::TAU / l),
+            q_hi: self.q_hi,
+            slope_tol: self.slope_tol,
+            min_decades: self.min_decades,
+            local_decades: self.local_decades,
+        }
+    }
+
+    /// The explicit window: given ends, else the paper's 0.08–0.8.
+    pub fn explicit(&self) -> (f64, f64) {
+        (
+            self.qmin.unwrap_or(PAPER_WINDOW.0),
+            self.qmax.unwrap_or(PAPER_WINDOW.1),
+        )
+    }
+
+    /// Fits `curve` as the options ask.
+    pub fn fit(&self, curve: &Curve) -> crate::Result<PowerLawFit> {
+        if self.auto {
+            auto_fit(curve, &self.auto_window()).map(|(f, _)| f)
+        } else {
+            let (a, b) = self.explicit();
+            fit_power_law(curve, a, b)
+        }
+    }
+}
+
+/// Arguments of `powerjam plot sq`.
+#[derive(Debug, clap::Args)]
+pub struct SqArgs {
+    /// S(q) tables (CSV with q, S and optionally err and count columns).
+    #[arg(required = true)]
+    pub files: Vec<PathBuf>,
+    /// Legend label of each file, in order (default: the file names).
+    #[arg(long)]
+    pub label: Vec<String>,
+    #[command(flatten)]
+    pub window: WindowArgs,
+    /// Draw the data only, without fits.
+    #[arg(long)]
+    pub no_fit: bool,
+    /// Chart title.
+    #[arg(long, default_value = "static structure factor")]
+    pub title: String,
+    /// Output chart (.png or .svg).
+    #[arg(short, long)]
+    pub output: PathBuf,
+}
+
+/// Arguments of `powerjam plot series`.
+#[derive(Debug, clap::Args)]
+pub struct SeriesArgs {
+    /// CSV table with a step column.
+    pub file: PathBuf,
+    /// Column on the x axis.
+    #[arg(long, default_value = "step")]
+    pub x: String,
+    /// Columns to plot (default: every numeric column but x).
+    #[arg(long)]
+    pub y: Vec<String>,
+    /// Logarithmic y axis.
+    #[arg(long)]
+    pub log_y: bool,
+    /// All columns on one chart (default: one chart per column, `NAME_<column>.png`, when
+    /// there are several).
+    #[arg(long)]
+    pub together: bool,
+    /// Output chart (.png or .svg).
+    #[arg(short, long)]
+    pub output: PathBuf,
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    match args.what {
+        What::Sq(a) => run_sq(a),
+        What::Series(a) => run_series(a),
+    }
+}
+
+fn run_sq(args: SqArgs) -> anyhow::Result<()> {
+    anyhow::ensure!(
+        args.label.is_empty() || args.label.len() == args.files.len(),
+        "{} --label values for {} files; give one per file or none",
+        args.label.len(),
+        args.files.len()
+    );
+    let mut curves = Vec::new();
+    for (k, f) in args.files.iter().enumerate() {
+        let mut c = Curve::read_csv(f)?;
+        if let Some(l) = args.label.get(k) {
+            c.label = l.clone();
+        }
+        curves.push(c);
+    }
+    let mut fits = Vec::new();
+    for c in &curves {
+        if args.no_fit {
+            fits.push(None);
+        } else {
+            let f = args
+                .window
+                .fit(c)
+                .with_context(|| format!("fitting {}", c.label))?;
+            println!(
+                "{}: d_f = {:.4} ± {:.4} over {:.4} ≤ q ≤ {:.4} ({:.2} decades)",
+                c.label, f.d_f, f.uncertainty, f.q_min, f.q_max, f.decades
+            );
+            fits.push(Some(f));
+        }
+    }
+    sq_chart(&args.title, &curves, &fits).save(&args.output)?;
+    println!("wrote {}", args.output.display());
+    Ok(())
+}
+
+/// S(q) curves on log–log axes with their fits (dashed) and fit windows (shaded).
+pub fn sq_chart(title: &str, curves: &[Curve], fits: &[Option<PowerLawFit>]) -> Chart {
+    let mut chart = Chart::new(title, "q σ", "S(q)").log_log();
+    let mut windows: Vec<(f64, f64)> = Vec::new();
+    for (k, c) in curves.iter().enumerate() {
+        let mut s =
+            Series::new(c.label.clone(), c.q.clone(), c.s.clone(), Style::Points).with_color(k);
+        if let Some(e) = &c.err {
+            s = s.with_err(e.clone());
+        }
+        chart.push(s);
+        if let Some(Some(f)) = fits.get(k) {
+            // drawn a factor 2 beyond the window so that it shows beside the points
+            let (a, b) = (f.q_min / 2.0, f.q_max * 2.0);
+            let xs: Vec<f64> = (0..=40)
+                .map(|t| a * (b / a).powf(t as f64 / 40.0))
+                .collect();
+            let ys: Vec<f64> = xs.iter().map(|&q| f.eval(q)).collect();
+            chart.push(
+                Series::new(
+                    format!("d_f = {:.3} ± {:.3}", f.d_f, f.uncertainty),
+                    xs,
+                    ys,
+                    Style::Dashed,
+                )
+                // black for a lone curve, the curve's colour when several share the chart
+                .with_color(if curves.len() == 1 { 6 } else { k }),
+            );
+            let same = |w: &(f64, f64)| {
+                (w.0 / f.q_min - 1.0).abs() < 1e-9 && (w.1 / f.q_max - 1.0).abs() < 1e-9
+            };
+            if !windows.iter().any(same) {
+                windows.push((f.q_min, f.q_max));
+                let label = if curves.len() > 1 {
+                    format!("fit window ({})", c.label)
+                } else {
+                    "fit window".to_string()
+                };
+                chart.band(f.q_min, f.q_max, label);
+            }
+        }
+    }
+    chart
+}
+
+/// Columns of a CSV table as numbers: `(names, columns)`; a column with any field that is not
+/// a number is `None`.
+pub fn read_numeric_csv(path: &Path) -> anyhow::Result<(Vec<String>, Vec<Option<Vec<f64>>>)> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let mut rdr = csv::ReaderBuilder::new()
+        .comment(Some(b'#'))
+        .trim(csv::Trim::All)
+        .from_reader(text.as_bytes());
+    let names: Vec<String> = rdr
+        .headers()
+        .with_context(|| format!("{}: cannot read the CSV header", path.display()))?
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    let mut cols: Vec<Option<Vec<f64>>> = vec![Some(Vec::new()); names.len()];
+    for rec in rdr.records() {
+        let rec = rec.map_err(|e| {
+            let line = e.position().map(|p| p.line()).unwrap_or(0);
+            anyhow::anyhow!("{}:{line}: malformed CSV row: {e}", path.display())
+        })?;
+        for (k, col) in cols.iter_mut().enumerate() {
+            if let Some(v) = col {
+                match rec.get(k).and_then(|f| f.parse::<f64>().ok()) {
+                    Some(x) => v.push(x),
+                    None => *col = None,
+                }
+            }
+        }
+    }
+    Ok((names, cols))
+}
+
+fn run_series(args: SeriesArgs) -> anyhow::Result<()> {
+    let (names, cols) = read_numeric_csv(&args.file)?;
+    let find = |name: &str| names.iter().position(|n| n.eq_ignore_ascii_case(name));
+    let xi = find(&args.x).with_context(|| {
+        format!(
+            "{}: no column {:?} for the x axis (columns: {}); name one with --x",
+            args.file.display(),
+            args.x,
+            names.join(", ")
+        )
+    })?;
+    let x = cols[xi].clone().with_context(|| {
+        format!(
+            "{}: column {} is not numeric",
+            args.file.display(),
+            names[xi]
+        )
+    })?;
+    anyhow::ensure!(
+        !x.is_empty(),
+        "{}: the table has no rows",
+        args.file.display()
+    );
+    let ys: Vec<usize> = if args.y.is_empty() {
+        (0..names.len())
+            .filter(|&k| k != xi && cols[k].is_some())
+            .collect()
+    } else {
+        args.y
+            .iter()
+            .map(|n| {
+                let k = find(n).with_context(|| {
+                    format!(
+                        "{}: no column {n:?} (columns: {})",
+                        args.file.display(),
+                        names.join(", ")
+                    )
+                })?;
+                anyhow::ensure!(
+                    cols[k].is_some(),
+                    "{}: column {n} is not numeric",
+                    args.file.display()
+                );
+                Ok(k)
+            })
+            .collect::<anyhow::Result<_>>()?
+    };
+    anyhow::ensure!(
+        !ys.is_empty(),
+        "{}: no numeric column besides {}",
+        args.file.display(),
+        names[xi]
+    );
+    let series = |k: usize, c: usize| {
+        Series::new(
+            names[k].clone(),
+            x.clone(),
+            cols[k].clone().unwrap_or_default(),
+            Style::Line,
+        )
+        .with_color(c)
+    };
+    if args.together || ys.len() == 1 {
+        let title = if ys.len() == 1 {
+            format!("{} vs {}", names[ys[0]], names[xi])
+        } else {
+            args.file.display().to_string()
+        };
+        let y_label = if ys.len() == 1 {
+            names[ys[0]].as_str()
+        } else {
+            ""
+        };
+        let mut chart = Chart::new(title, names[xi].clone(), y_label).log_y(args.log_y);
+        for (c, &k) in ys.iter().enumerate() {
+            chart.push(series(k, c));
+        }
+        chart.save(&args.output)?;
+        println!("wrote {}", args.output.display());
+    } else {
+        let stem = args
+            .output
+            .file_stem()
+            .map(|s| s.to_string_lossy().to_string())
+            .unwrap_or_else(|| "series".into());
+        let ext = args
+            .output
+            .extension()
+            .map(|s| s.to_string_lossy().to_string())
+            .unwrap_or_else(|| "png".into());
+        for (c, &k) in ys.iter().enumerate() {
+            let safe: String = names[k]
+                .chars()
+                .map(|ch| if ch.is_ascii_alphanumeric() { ch } else { '_' })
+                .collect();
+            let path = args.output.with_file_name(format!("{stem}_{safe}.{ext}"));
+            let mut chart = Chart::new(
+                format!("{} vs {}", names[k], names[xi]),
+                names[xi].clone(),
+                names[k].clone(),
+            )
+            .log_y(args.log_y);
+            chart.push(series(k, c));
+            chart.save(&path)?;
+            println!("wrote {}", path.display());
+        }
+    }
+    Ok(())
 }

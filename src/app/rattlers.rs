@@ -1,9 +1,103 @@
-//! `powerjam rattlers` (being written).
+//! `powerjam rattlers`: contacts, rattlers and packing statistics of one packing.
+//!
+//! Prints φ_R, ρ, ρ_NR, Z, Z_NR, the isostatic count, the rattler fraction by diameter and the
+//! sensitivity of φ_R to the overlap tolerance; `-o` writes a dump with per-particle `rattler`
+//! (1/0) and `contacts` columns (plus `one_sided` with `--hemisphere`) for OVITO to colour by.
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+
+use crate::app::input::InputArgs;
+use crate::contacts::{ContactNetwork, Hemisphere, PackingStats, Rattlers, DEFAULT_TOLERANCE_SCAN};
+use crate::packing::Packing;
 
 /// Arguments of `powerjam rattlers`.
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+pub struct Args {
+    #[command(flatten)]
+    pub input: InputArgs,
+    /// Write a dump with `rattler` and `contacts` columns here.
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
+    /// Print the statistics as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+    /// Rattler threshold: fewer than this many contacts with non-rattlers (default d + 1).
+    #[arg(long)]
+    pub zmin: Option<usize>,
+    /// Overlap tolerance: contacts have δ = (Dᵢ+Dⱼ)/2 − |rᵢⱼ| > tol (σ units; 0 = strict, as
+    /// LAMMPS; negative admits gaps up to |tol|).
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    pub tol: f64,
+    /// Also test whether each non-rattler's contacts lie in one closed hemisphere.
+    #[arg(long)]
+    pub hemisphere: bool,
+    /// Number of logarithmic diameter bins for the rattler fraction by size.
+    #[arg(long, default_value_t = 10)]
+    pub size_bins: usize,
+    /// Write the rattler fraction per diameter bin as CSV here.
+    #[arg(long)]
+    pub bins_csv: Option<PathBuf>,
+    /// Write the statistics as JSON here.
+    #[arg(long)]
+    pub stats: Option<PathBuf>,
+}
 
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("powerjam rattlers is not available in this build yet")
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let loaded = args.input.load()?;
+    let timestep = loaded.timestep.unwrap_or(0);
+    let stats = crate::with_packing!(&loaded.packing, p => analyse(p, &args, timestep))
+        .with_context(|| format!("{}", loaded.source.display()))?;
+    if let Some(path) = &args.bins_csv {
+        crate::output::write_csv(path, &stats.size_bins)?;
+    }
+    if let Some(path) = &args.stats {
+        crate::output::write_json(path, &stats)?;
+    }
+    if args.json {
+        crate::app::print_json(&stats)?;
+    } else {
+        print!("{}", stats.to_text());
+        if let Some(o) = &args.output {
+            println!("  wrote {}", o.display());
+        }
+    }
+    Ok(())
+}
+
+fn analyse<const D: usize>(
+    p: &Packing<D>,
+    args: &Args,
+    timestep: u64,
+) -> anyhow::Result<PackingStats> {
+    let zmin = args.zmin.unwrap_or(D + 1);
+    anyhow::ensure!(args.size_bins >= 1, "--size-bins must be at least 1");
+    let mut scan: Vec<f64> = DEFAULT_TOLERANCE_SCAN
+        .iter()
+        .copied()
+        .filter(|&t| t >= args.tol)
+        .collect();
+    if !scan.contains(&args.tol) {
+        scan.insert(0, args.tol);
+    }
+    let network = ContactNetwork::compute(p, args.tol)?;
+    let rattlers = Rattlers::compute(&network, zmin);
+    let mut stats = PackingStats::compute(p, &network, &rattlers, args.size_bins, &scan)?;
+    let hemi = args
+        .hemisphere
+        .then(|| Hemisphere::compute(p, &network, &rattlers));
+    if let Some(path) = &args.output {
+        let flags: Vec<f64> = rattlers.flags().iter().map(|&r| r as u8 as f64).collect();
+        let contacts: Vec<f64> = network.degrees().iter().map(|&c| c as f64).collect();
+        let mut cols: Vec<(&str, &[f64])> = vec![("rattler", &flags), ("contacts", &contacts)];
+        let one_sided: Vec<f64>;
+        if let Some(h) = &hemi {
+            one_sided = h.fails.iter().map(|&f| f as u8 as f64).collect();
+            cols.push(("one_sided", &one_sided));
+        }
+        crate::lammps::dump::write_dump(path, p, timestep, &cols)?;
+    }
+    stats.hemisphere = hemi;
+    Ok(stats)
 }
