@@ -1,1 +1,433 @@
-//! (being written)
+//! LAMMPS input decks for the paper's constant-pressure jamming protocol.
+//!
+//! Two templates live in `lammps_inputs/` (compiled into the binary), one per LAMMPS generation
+//! ([`Target`]); the dimension-dependent pieces (which tensor components the barostat drives,
+//! the halt condition, the thermo columns) are generated here from the component list of the
+//! cell, so 2d and 3d come from one code path. Every number a run depends on comes from
+//! [`JamParams`], the same struct the native engine reads.
+//!
+//! What the decks must get right, learned by running both builds (DESIGN §4):
+//! * 2021: `fix deform` variable styles are relative to the box at the start of each `run`, so
+//!   the start-of-run lengths and tilts are captured in equal-style variables right before `run`;
+//!   `fix ave/time 1 1 1 c_P[*]` forces the virial to be tallied every step; no `min`/`max` of
+//!   scalars exist, so the clamp is `½(|x+r| − |x−r|)`.
+//! * 2024: `fix deform/pressure` applies `L ← L + Δt·L·gain·(P − p_a)` (its documentation's sign is
+//!   wrong), caps the tilt *velocity* with `max/rate`, and needs `fix_modify … press` to control
+//!   the virial-only tensor.
+//! * Both: `flip no` (with `flip yes`, `yz` together with `xy` is an error in 3d), and
+//!   `fix halt … error continue` so the final `write_data` and the contact/rattler pass still run.
+//! * `neighbor multi` with `collection/interval` bounds given as diameters, the last one at or
+//!   above the largest diameter; `comm_modify vel yes` because granular pairs need ghost velocities.
+
+use serde::Serialize;
+
+use crate::error::{Error, Result};
+use crate::lammps::runner::Target;
+use crate::protocol::{HaltKe, JamParams};
+
+const TEMPLATE_2021: &str = include_str!("../../lammps_inputs/jam-2021.lmp");
+const TEMPLATE_2024: &str = include_str!("../../lammps_inputs/jam-2024.lmp");
+
+/// LAMMPS neighbor-list style.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum NeighborStyle {
+    /// Size-aware collections (`neighbor multi` + `collection/interval`): O(N log λ).
+    Multi,
+    /// One bin grid sized for the largest particle: O(N λᵈ) at large λ.
+    Bin,
+}
+
+/// Everything a deck needs beyond the protocol parameters.
+#[derive(Clone, Debug, Serialize)]
+pub struct DeckSpec {
+    pub target: Target,
+    pub params: JamParams,
+    pub neighbor: NeighborStyle,
+    /// Smallest and largest diameter of the packing (for the neighbor collections).
+    pub d_min: f64,
+    pub d_max: f64,
+    /// Default data file the deck reads (`-var data FILE` overrides it).
+    pub data: String,
+    /// Default output prefix (`-var out PREFIX` overrides it): `PREFIX.data`, `PREFIX.dump`.
+    pub out: String,
+}
+
+/// Ratio between consecutive collection bounds (LAMMPS `collection/interval`).
+pub const COLLECTION_RATIO: f64 = 2.0;
+
+/// Upper diameter bounds of the `neighbor multi` collections: geometric with ratio 2 from
+/// `d_min`, a last bound just above `d_max`, and no sliver collection right below it.
+pub fn collection_bounds(d_min: f64, d_max: f64) -> Vec<f64> {
+    let mut b = Vec::new();
+    let mut x = d_min * COLLECTION_RATIO;
+    while x < d_max / 1.3 {
+        b.push(x);
+        x *= COLLECTION_RATIO;
+    }
+    b.push(d_max * 1.001);
+    b
+}
+
+/// The diagonal components driven to `p_a`: (axis name, index in `c_P`).
+fn diagonal(dim: usize) -> Vec<(&'static str, usize)> {
+    [("x", 1), ("y", 2), ("z", 3)]
+        .into_iter()
+        .take(dim)
+        .collect()
+}
+
+/// The tilt components driven to zero shear stress: (tilt name, index in `c_P`, length it leans on).
+fn tilts(dim: usize) -> Vec<(&'static str, usize, &'static str)> {
+    if dim == 2 {
+        vec![("xy", 4, "ly")]
+    } else {
+        vec![("xy", 4, "ly"), ("xz", 5, "lz"), ("yz", 6, "lz")]
+    }
+}
+
+fn num(x: f64) -> String {
+    crate::output::fmt_f64(x)
+}
+
+impl DeckSpec {
+    /// Checks the combination: valid protocol parameters, diameters, and features the target has.
+    pub fn validate(&self) -> Result<()> {
+        self.params.validate()?;
+        if !(self.d_min.is_finite()
+            && self.d_min > 0.0
+            && self.d_max >= self.d_min
+            && self.d_max.is_finite())
+        {
+            return Err(Error::Param(format!(
+                "diameters must satisfy 0 < D_min ≤ D_max (got {} and {})",
+                self.d_min, self.d_max
+            )));
+        }
+        if self.params.halt_ke == HaltKe::Backbone && self.target == Target::Lammps2021 {
+            return Err(Error::Param(
+                "--halt-ke backbone needs compute rattlers/atom, which LAMMPS 29Sep2021 lacks; \
+                 use --target lammps-2024 or --halt-ke all"
+                    .into(),
+            ));
+        }
+        for s in [&self.data, &self.out] {
+            if s.is_empty() || s.chars().any(|c| c.is_whitespace() || c == '$' || c == '#') {
+                return Err(Error::Param(format!(
+                    "file name {s:?} cannot be used in a LAMMPS deck (no spaces, '$' or '#')"
+                )));
+            }
+        }
+        Ok(())
+    }
+
+    /// Renders the deck text.
+    pub fn render(&self) -> Result<String> {
+        self.validate()?;
+        let p = &self.params;
+        let d = p.dim;
+        let diag = diagonal(d);
+        let tilt = tilts(d);
+        let mut subs: Vec<(&str, String)> = vec![
+            ("PARTICLES", if d == 2 { "disks" } else { "spheres" }.into()),
+            ("DIM", d.to_string()),
+            ("DATA", self.data.clone()),
+            ("OUT", self.out.clone()),
+            ("SKIN", num(p.skin)),
+            ("KN", num(p.kn)),
+            ("GAMMA_N", num(p.gamma_n)),
+            (
+                "LIMIT_DAMPING",
+                if p.limit_damping {
+                    " limit_damping".into()
+                } else {
+                    String::new()
+                },
+            ),
+            ("DT", num(p.dt)),
+            ("PRESSURE", num(p.pressure)),
+            ("TAU", num(p.tau)),
+            ("RATE_MAX", num(p.rate_max)),
+            ("TOL_P", num(p.tol_p)),
+            ("TOL_KE", num(p.tol_ke)),
+            ("MAX_STEPS", p.max_steps.to_string()),
+            ("THERMO_EVERY", p.thermo_every.to_string()),
+            ("HALT_EVERY", p.halt_every.to_string()),
+            ("ZMIN", p.zmin().to_string()),
+        ];
+        match self.neighbor {
+            NeighborStyle::Multi => {
+                let b = collection_bounds(self.d_min, self.d_max);
+                let list: Vec<String> = b.iter().map(|&x| num(x)).collect();
+                subs.push(("NEIGHBOR", "multi".into()));
+                subs.push((
+                    "NEIGH_MODIFY",
+                    format!(
+                        "neigh_modify    delay 0 every 1 check yes collection/interval {} {}   # diameter bounds",
+                        b.len(),
+                        list.join(" ")
+                    ),
+                ));
+                subs.push((
+                    "COMM_MODIFY",
+                    "comm_modify     mode multi vel yes reduce/multi".into(),
+                ));
+            }
+            NeighborStyle::Bin => {
+                subs.push(("NEIGHBOR", "bin".into()));
+                subs.push((
+                    "NEIGH_MODIFY",
+                    "neigh_modify    delay 0 every 1 check yes".into(),
+                ));
+                subs.push(("COMM_MODIFY", "comm_modify     vel yes".into()));
+            }
+        }
+        subs.push((
+            "PHI",
+            if d == 2 {
+                "variable        pv atom PI*c_rad*c_rad\ncompute         vsum all reduce sum v_pv\n\
+                 variable        phi equal c_vsum/(lx*ly)"
+                    .into()
+            } else {
+                "variable        pv atom 4.0/3.0*PI*c_rad*c_rad*c_rad\ncompute         vsum all reduce sum v_pv\n\
+                 variable        phi equal c_vsum/vol"
+                    .into()
+            },
+        ));
+        subs.push((
+            "INTEGRATE",
+            if d == 2 {
+                "fix             nve all nve/sphere disc   # 'disc': 2d moment of inertia (rotations stay inert)\n\
+                 fix             e2d all enforce2d"
+                    .into()
+            } else {
+                "fix             nve all nve/sphere        # rotations stay inert: no friction, no torque".into()
+            },
+        ));
+        let okp: Vec<String> = diag
+            .iter()
+            .map(|(_, k)| format!("(abs(c_P[{k}]/v_pa-1)<v_tolp)"))
+            .chain(
+                tilt.iter()
+                    .map(|(_, k, _)| format!("(abs(c_P[{k}]/v_pa)<v_tolp)")),
+            )
+            .collect();
+        subs.push(("OKP", okp.join("&&")));
+        let pcols: Vec<String> = diag
+            .iter()
+            .map(|(_, k)| format!("c_P[{k}]"))
+            .chain(tilt.iter().map(|(_, k, _)| format!("c_P[{k}]")))
+            .collect();
+        subs.push(("THERMO_P", pcols.join(" ")));
+        let boxcols: Vec<String> = diag
+            .iter()
+            .map(|(a, _)| format!("l{a}"))
+            .chain(tilt.iter().map(|(t, _, _)| t.to_string()))
+            .collect();
+        subs.push(("THERMO_BOX", boxcols.join(" ")));
+        let names = ["xx", "yy", "zz", "xy", "xz", "yz"];
+        let finalp: Vec<String> = diag
+            .iter()
+            .map(|(_, k)| *k)
+            .chain(tilt.iter().map(|(_, k, _)| *k))
+            .map(|k| format!("P{} $(c_P[{k}]:%.10e)", names[k - 1]))
+            .collect();
+        subs.push(("FINAL_P", finalp.join(" ")));
+        let finalbox: Vec<String> = boxcols
+            .iter()
+            .map(|c| format!("{c} $({c}:%.12f)"))
+            .collect();
+        subs.push(("FINAL_BOX", finalbox.join(" ")));
+        if p.dump_every > 0 {
+            subs.push((
+                "TRAJECTORY",
+                format!(
+                    "dump            traj all custom {} ${{out}}.traj.dump id type diameter x y z vx vy vz\n\
+                     dump_modify     traj format float %.16g\n",
+                    p.dump_every
+                ),
+            ));
+            subs.push(("TRAJECTORY_OFF", "undump          traj\n".into()));
+        } else {
+            subs.push(("TRAJECTORY", String::new()));
+            subs.push(("TRAJECTORY_OFF", String::new()));
+        }
+
+        let template = match self.target {
+            Target::Lammps2021 => {
+                let mut ctl = Vec::new();
+                for (a, k) in &diag {
+                    ctl.push(format!(
+                        "variable        e{a}  equal 0.5*(abs((c_P[{k}]-v_pa)*v_g+v_rmax)-abs((c_P[{k}]-v_pa)*v_g-v_rmax))"
+                    ));
+                }
+                for (t, k, _) in &tilt {
+                    ctl.push(format!(
+                        "variable        e{t} equal 0.5*(abs(c_P[{k}]*v_g+v_rmax)-abs(c_P[{k}]*v_g-v_rmax))"
+                    ));
+                }
+                ctl.push(
+                    "# length and tilt velocities (a tilt rate uses the length it leans on)".into(),
+                );
+                for (a, _) in &diag {
+                    ctl.push(format!("variable        r{a}  equal l{a}*v_e{a}"));
+                }
+                for (t, _, l) in &tilt {
+                    ctl.push(format!("variable        r{t} equal {l}*v_e{t}"));
+                }
+                subs.push(("CONTROLLER", ctl.join("\n")));
+                let mut start = Vec::new();
+                for (a, _) in &diag {
+                    start.push(format!("variable        l{a}0 equal $(l{a})"));
+                }
+                for (t, _, _) in &tilt {
+                    start.push(format!("variable        {t}0 equal $({t})"));
+                }
+                for (a, _) in &diag {
+                    start.push(format!(
+                        "variable        dl{a} equal l{a}-v_l{a}0+dt*v_r{a}"
+                    ));
+                }
+                for (t, _, _) in &tilt {
+                    start.push(format!("variable        d{t} equal {t}-v_{t}0+dt*v_r{t}"));
+                }
+                subs.push(("RUN_START", start.join("\n")));
+                let args: Vec<String> = diag
+                    .iter()
+                    .map(|(a, _)| format!("{a} variable v_dl{a} v_r{a}"))
+                    .chain(
+                        tilt.iter()
+                            .map(|(t, _, _)| format!("{t} variable v_d{t} v_r{t}")),
+                    )
+                    .collect();
+                subs.push(("DEFORM_ARGS", args.join(" ")));
+                TEMPLATE_2021
+            }
+            Target::Lammps2024 => {
+                let args: Vec<String> = diag
+                    .iter()
+                    .map(|(a, _)| format!("{a} pressure ${{pa}} ${{gain}}"))
+                    .chain(
+                        tilt.iter()
+                            .map(|(t, _, _)| format!("{t} pressure 0.0 ${{gain}}")),
+                    )
+                    .collect();
+                subs.push(("DEFORM_ARGS", args.join(" ")));
+                match p.halt_ke {
+                    HaltKe::All => {
+                        subs.push((
+                            "KE_TEST",
+                            "variable        done equal v_okp&&(v_keatom<v_tolke)".into(),
+                        ));
+                        subs.push(("THERMO_KE_EXTRA", String::new()));
+                    }
+                    HaltKe::Backbone => {
+                        subs.push((
+                            "KE_TEST",
+                            "# KE per particle of the rigid backbone only: rattlers are re-identified at each check\n\
+                             compute         rh all rattlers/atom radius ${zmin} 1000\n\
+                             compute         kea all ke/atom\n\
+                             variable        kebb atom c_kea*(1-c_rh)\n\
+                             compute         kebbsum all reduce sum v_kebb\n\
+                             variable        kebbN equal c_kebbsum/(0.5*(atoms-c_rh+1+abs(atoms-c_rh-1)))   # /max(N-Nr,1)\n\
+                             variable        done equal v_okp&&(v_kebbN<v_tolke)&&(c_rh<atoms)"
+                                .into(),
+                        ));
+                        subs.push(("THERMO_KE_EXTRA", "v_kebbN c_rh ".into()));
+                    }
+                }
+                TEMPLATE_2024
+            }
+        };
+        let mut text = template.to_string();
+        for (k, v) in &subs {
+            text = text.replace(&format!("@{k}@"), v);
+        }
+        if let Some(pos) = text.find('@') {
+            let tail: String = text[pos..].chars().take(30).collect();
+            return Err(Error::Param(format!(
+                "deck template has an unfilled placeholder near {tail:?}"
+            )));
+        }
+        Ok(text)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spec(target: Target, dim: usize) -> DeckSpec {
+        DeckSpec {
+            target,
+            params: JamParams::paper(dim, 1e-4),
+            neighbor: NeighborStyle::Multi,
+            d_min: 1.0,
+            d_max: 50.0,
+            data: "in.data".into(),
+            out: "jam".into(),
+        }
+    }
+
+    #[test]
+    fn collection_bounds_cover_the_largest_particle() {
+        let b = collection_bounds(1.0, 3.0);
+        assert_eq!(b.len(), 2);
+        assert_eq!(b[0], 2.0);
+        assert!((b[1] - 3.003).abs() < 1e-12);
+        let b = collection_bounds(1.0, 300.0);
+        assert!(*b.last().unwrap() >= 300.0);
+        assert!(b.windows(2).all(|w| w[1] > w[0] * 1.29));
+        assert_eq!(collection_bounds(1.0, 1.0).len(), 1);
+    }
+
+    #[test]
+    fn decks_drive_every_component_of_the_dimension() {
+        for target in [Target::Lammps2021, Target::Lammps2024] {
+            let d3 = spec(target, 3).render().unwrap();
+            assert!(d3.contains("dimension       3"));
+            assert!(d3.contains("c_P[6]") && d3.contains("yz"));
+            assert!(d3.contains("flip no"));
+            assert!(d3.contains("pair_style      gran/hooke 1 0.0 0.5 0.0 0.0 0\n"));
+            assert!(!d3.contains("limit_damping"));
+            assert!(d3.contains("error continue"));
+            let d2 = spec(target, 2).render().unwrap();
+            assert!(d2.contains("enforce2d") && d2.contains("nve/sphere disc"));
+            assert!(
+                !d2.contains("c_P[5]")
+                    && !d2.contains("c_P[6]")
+                    && !d2.contains("z variable")
+                    && !d2.contains("z pressure")
+            );
+            assert!(!d2.contains('@'));
+        }
+    }
+
+    #[test]
+    fn options_reach_the_deck() {
+        let mut s = spec(Target::Lammps2024, 3);
+        s.params.limit_damping = true;
+        s.params.halt_ke = HaltKe::Backbone;
+        s.params.dump_every = 500;
+        s.neighbor = NeighborStyle::Bin;
+        let t = s.render().unwrap();
+        assert!(t.contains("0 limit_damping"));
+        assert!(t.contains("v_kebbN<v_tolke"));
+        assert!(t.contains("dump            traj all custom 500"));
+        assert!(t.contains("neighbor        0.3 bin"));
+        assert!(t.contains("comm_modify     vel yes"));
+    }
+
+    #[test]
+    fn impossible_combinations_are_refused() {
+        let mut s = spec(Target::Lammps2021, 3);
+        s.params.halt_ke = HaltKe::Backbone;
+        assert!(s.render().unwrap_err().to_string().contains("lammps-2024"));
+        let mut s = spec(Target::Lammps2021, 3);
+        s.params.tau = 10.0;
+        assert!(s.render().is_err());
+        let mut s = spec(Target::Lammps2021, 2);
+        s.data = "my file.data".into();
+        assert!(s.render().is_err());
+    }
+}
