@@ -179,7 +179,6 @@ fn debian_lammps_reads_our_files_with_the_same_n_box_and_masses() {
         };
         let deck = format!(
             "units lj\natom_style sphere\ndimension {dim}\nboundary p p p\nread_data in.data\n\
-
              print \"BOX: $(atoms) $(lx:%.17g) $(ly:%.17g) $(lz:%.17g) $(xy:%.17g) $(xz:%.17g) $(yz:%.17g)\"\n\
              write_dump all custom masses.dump id mass diameter modify format float %.17g\n"
         );
