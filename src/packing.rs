@@ -333,6 +333,9 @@ struct Grid<const D: usize> {
     n: usize,
     width: f64,
     head: Vec<u32>,
+    /// One bit per cell: the dilute grids are mostly empty, and this bitset stays in cache
+    /// where the head array (4 bytes a cell) does not.
+    filled: Vec<u64>,
     occupied: bool,
 }
 
@@ -348,6 +351,7 @@ impl<const D: usize> Grid<D> {
             n,
             width: side / n as f64,
             head: Vec::new(),
+            filled: Vec::new(),
             occupied: false,
         }
     }
@@ -370,10 +374,13 @@ impl<const D: usize> Grid<D> {
 
     fn insert(&mut self, i: usize, r: &Vector<D>, next: &mut [u32]) {
         if !self.occupied {
-            self.head = vec![EMPTY; self.n.pow(D as u32)];
+            let cells = self.n.pow(D as u32);
+            self.head = vec![EMPTY; cells];
+            self.filled = vec![0; cells.div_ceil(64)];
             self.occupied = true;
         }
         let f = self.flat(&self.cell_of(r));
+        self.filled[f / 64] |= 1 << (f % 64);
         next[i] = self.head[f];
         self.head[f] = i as u32;
     }
@@ -392,31 +399,51 @@ impl<const D: usize> Grid<D> {
             return true;
         }
         let c = self.cell_of(r);
-        let n = self.n as isize;
-        let span = if self.n >= 3 { 3 } else { self.n };
-        let total = span.pow(D as u32);
-        for k in 0..total {
-            let mut m = k;
-            let mut cc = [0usize; D];
-            for a in 0..D {
-                let off = (m % span) as isize - if span == 3 { 1 } else { 0 };
-                m /= span;
-                cc[a] = (c[a] as isize + off).rem_euclid(n) as usize;
+        // neighbouring cell indices per axis, wrapped without divisions (this loop is the whole cost)
+        let n = self.n;
+        let span = n.min(3);
+        let mut idx = [[0usize; 3]; D];
+        let mut stride = 1;
+        for a in 0..D {
+            let lo = if c[a] == 0 { n - 1 } else { c[a] - 1 };
+            let hi = if c[a] + 1 == n { 0 } else { c[a] + 1 };
+            let cand = [c[a], lo, hi];
+            for k in 0..span {
+                idx[a][k] = cand[k] * stride;
             }
-            let mut j = self.head[self.flat(&cc)];
-            while j != EMPTY {
-                let mut dr = pos[j as usize] - r;
-                for a in 0..D {
-                    dr[a] -= side * (dr[a] / side).round();
+            stride *= n;
+        }
+        let mut counter = [0usize; D];
+        loop {
+            let f: usize = (0..D).map(|a| idx[a][counter[a]]).sum();
+            if self.filled[f / 64] & (1 << (f % 64)) != 0 {
+                let mut j = self.head[f];
+                while j != EMPTY {
+                    let mut dr = pos[j as usize] - r;
+                    for a in 0..D {
+                        dr[a] -= side * (dr[a] / side).round();
+                    }
+                    let contact = 0.5 * (d + diam[j as usize]);
+                    if dr.norm_squared() < contact * contact {
+                        return false;
+                    }
+                    j = next[j as usize];
                 }
-                let contact = 0.5 * (d + diam[j as usize]);
-                if dr.norm_squared() < contact * contact {
-                    return false;
+            }
+            // odometer over the span^D stencil
+            let mut a = 0;
+            loop {
+                counter[a] += 1;
+                if counter[a] < span {
+                    break;
                 }
-                j = next[j as usize];
+                counter[a] = 0;
+                a += 1;
+                if a == D {
+                    return true;
+                }
             }
         }
-        true
     }
 }
 
@@ -459,6 +486,34 @@ mod tests {
             .positions
             .iter()
             .all(|r| r.iter().all(|&x| (0.0..p.cell.lengths()[0]).contains(&x))));
+    }
+
+    #[test]
+    fn large_broad_placement_has_no_overlap_by_neighbor_search() {
+        // 60,000 spheres over a factor 40 in size: every pair closer than contact would be in
+        // a skin-0 neighbor list
+        use crate::neighbor::{NeighborList, NeighborSettings};
+        let law = PowerLaw::new(3.3, 40.0).unwrap();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(13);
+        let d = law.sample_guaranteed(60_000, 10, &mut rng).unwrap();
+        let (p, _) = place_dilute::<3, _>(&d, 0.15, &mut rng).unwrap();
+        let s = NeighborSettings {
+            skin: 0.0,
+            collection_ratio: 2.0,
+        };
+        let nl = NeighborList::build(&p.cell, &p.positions, &p.diameters, s).unwrap();
+        assert_eq!(nl.pair_count(), 0, "overlapping pairs after placement");
+        // and the search does see pairs once they are within reach
+        let s = NeighborSettings {
+            skin: 0.5,
+            collection_ratio: 2.0,
+        };
+        assert!(
+            NeighborList::build(&p.cell, &p.positions, &p.diameters, s)
+                .unwrap()
+                .pair_count()
+                > 0
+        );
     }
 
     #[test]
