@@ -9,7 +9,7 @@ use powerjam::lammps::data::{read_data_dim, write_data};
 use powerjam::lammps::deck::{DeckSpec, NeighborStyle};
 use powerjam::lammps::runner::{Lammps, RunOutput, Target};
 use powerjam::packing::{place_dilute, Packing};
-use powerjam::protocol::JamParams;
+use powerjam::protocol::{HaltKe, JamParams};
 use powerjam::psd::PowerLaw;
 use rand::SeedableRng;
 
@@ -83,10 +83,14 @@ fn jam_to_halt<const D: usize>(
     let v = final_values(&out);
     let step = get(&v, "step");
     assert!(step < params.max_steps as f64, "ran to the step limit");
+    let ke = match params.halt_ke {
+        HaltKe::All => "KE/N",
+        HaltKe::Backbone => "backbone-KE/N",
+    };
     assert!(
-        get(&v, "KE/N") < params.tol_ke,
-        "KE/N {} ≥ {}",
-        get(&v, "KE/N"),
+        get(&v, ke) < params.tol_ke,
+        "{ke} {} ≥ {}",
+        get(&v, ke),
         params.tol_ke
     );
     assert_eq!(get(&v, "okp"), 1.0);
@@ -276,6 +280,18 @@ fn deck_2024_jams_to_the_halt_and_reports_rattlers() {
     assert!((0.63..0.70).contains(&get(&v, "phi")));
     let dump = std::fs::read_to_string(dir.path().join("jam.dump")).unwrap();
     assert!(dump.contains("ITEM: ATOMS id type diameter x y z vx vy vz c_ratt c_nc"));
+}
+
+#[test]
+fn deck_2024_halts_on_the_backbone_kinetic_energy_in_2d() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = packing::<2>(2.5, 5.0, 300, 50, 0.4, 5);
+    let mut params = JamParams::paper(2, 1e-4);
+    params.halt_ke = HaltKe::Backbone;
+    let v = jam_to_halt(Target::Lammps2024, &p, params, dir.path());
+    // the rattlers hold kinetic energy the backbone test ignores
+    assert!(get(&v, "KE/N") >= get(&v, "backbone-KE/N"));
+    assert!((0.82..0.90).contains(&get(&v, "phi")));
 }
 
 #[test]

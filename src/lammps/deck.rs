@@ -320,6 +320,7 @@ impl DeckSpec {
                             "variable        done equal v_okp&&(v_keatom<v_tolke)".into(),
                         ));
                         subs.push(("THERMO_KE_EXTRA", String::new()));
+                        subs.push(("FINAL_KE_EXTRA", String::new()));
                     }
                     HaltKe::Backbone => {
                         subs.push((
@@ -334,6 +335,7 @@ impl DeckSpec {
                                 .into(),
                         ));
                         subs.push(("THERMO_KE_EXTRA", "v_kebbN c_rh ".into()));
+                        subs.push(("FINAL_KE_EXTRA", "backbone-KE/N $(v_kebbN:%.6e) ".into()));
                     }
                 }
                 TEMPLATE_2024
