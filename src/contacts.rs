@@ -704,6 +704,13 @@ impl PackingStats {
             "  isostatic count d(N_NR − 1) + 1 = {}   excess N_c,NR − iso = {}",
             self.isostatic_contacts, self.excess_contacts
         );
+        if self.excess_contacts < 0 && self.non_rattlers > 0 {
+            let _ = writeln!(
+                s,
+                "  the backbone is hypostatic: it cannot be rigid, so the packing is not jammed \
+                 yet (relax it further) or --tol is too strict"
+            );
+        }
         let _ = writeln!(
             s,
             "  overlaps: max {:.4e}, mean {:.4e}",
