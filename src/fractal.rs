@@ -6,8 +6,9 @@
 //! each point's error on `ln S` is `err/S` from the binned standard error (delta method), or
 //! `1/√count` where only the number of wave vectors is known (`|ρ_q|²/N` of one vector is
 //! exponentially distributed, so a mean of `n` of them has relative error `1/√n`), or uniform.
-//! The regression error is scaled by `max(1, χ²_red)` (by `χ²_red` for unweighted points) so that a curve that is not a pure power
-//! law in the window reports a larger error rather than a false precision. Two further
+//! The regression error is scaled by `max(1, χ²_red)` (by `χ²_red` for unweighted points), so
+//! that a curve that is not a pure power law in the window reports a larger error rather than a
+//! false precision. Two further
 //! uncertainties are reported: a seeded **pairs bootstrap** over the window's points, and the
 //! **window variation** (half the spread of `d_f` when each end moves by ±0.1 decade).
 //!

@@ -52,20 +52,7 @@ struct Row {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    anyhow::ensure!(
-        args.label.is_empty() || args.label.len() == args.files.len(),
-        "{} --label values for {} files; give one per file or none",
-        args.label.len(),
-        args.files.len()
-    );
-    let mut curves = Vec::new();
-    for (k, f) in args.files.iter().enumerate() {
-        let mut c = Curve::read_csv(f)?;
-        if let Some(l) = args.label.get(k) {
-            c.label = l.clone();
-        }
-        curves.push(c);
-    }
+    let curves = crate::app::plot::read_curves(&args.files, &args.label)?;
     let reference_index = match &args.reference {
         Some(r) => args.files.iter().position(|f| f == r),
         None => Some(0),

@@ -144,21 +144,29 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
 }
 
-fn run_sq(args: SqArgs) -> anyhow::Result<()> {
+/// Reads S(q) tables, naming each by its `--label` (in order) or its file name.
+pub fn read_curves(files: &[PathBuf], labels: &[String]) -> anyhow::Result<Vec<Curve>> {
     anyhow::ensure!(
-        args.label.is_empty() || args.label.len() == args.files.len(),
+        labels.is_empty() || labels.len() == files.len(),
         "{} --label values for {} files; give one per file or none",
-        args.label.len(),
-        args.files.len()
+        labels.len(),
+        files.len()
     );
-    let mut curves = Vec::new();
-    for (k, f) in args.files.iter().enumerate() {
-        let mut c = Curve::read_csv(f)?;
-        if let Some(l) = args.label.get(k) {
-            c.label = l.clone();
-        }
-        curves.push(c);
-    }
+    files
+        .iter()
+        .enumerate()
+        .map(|(k, f)| {
+            let mut c = Curve::read_csv(f)?;
+            if let Some(l) = labels.get(k) {
+                c.label = l.clone();
+            }
+            Ok(c)
+        })
+        .collect()
+}
+
+fn run_sq(args: SqArgs) -> anyhow::Result<()> {
+    let curves = read_curves(&args.files, &args.label)?;
     let mut fits = Vec::new();
     for c in &curves {
         if args.no_fit {
@@ -183,7 +191,7 @@ fn run_sq(args: SqArgs) -> anyhow::Result<()> {
 /// S(q) curves on log–log axes with their fits (dashed) and fit windows (shaded).
 pub fn sq_chart(title: &str, curves: &[Curve], fits: &[Option<PowerLawFit>]) -> Chart {
     let mut chart = Chart::new(title, "q σ", "S(q)").log_log();
-    let mut windows: Vec<(f64, f64)> = Vec::new();
+    let mut windows: Vec<(f64, f64, String)> = Vec::new();
     for (k, c) in curves.iter().enumerate() {
         let mut s =
             Series::new(c.label.clone(), c.q.clone(), c.s.clone(), Style::Points).with_color(k);
@@ -208,19 +216,23 @@ pub fn sq_chart(title: &str, curves: &[Curve], fits: &[Option<PowerLawFit>]) -> 
                 // black for a lone curve, the curve's colour when several share the chart
                 .with_color(if curves.len() == 1 { 6 } else { k }),
             );
-            let same = |w: &(f64, f64)| {
+            let same = |w: &(f64, f64, String)| {
                 (w.0 / f.q_min - 1.0).abs() < 1e-9 && (w.1 / f.q_max - 1.0).abs() < 1e-9
             };
             if !windows.iter().any(same) {
-                windows.push((f.q_min, f.q_max));
-                let label = if curves.len() > 1 {
-                    format!("fit window ({})", c.label)
-                } else {
-                    "fit window".to_string()
-                };
-                chart.band(f.q_min, f.q_max, label);
+                windows.push((f.q_min, f.q_max, c.label.clone()));
             }
         }
+    }
+    // one shaded band per distinct window, named after its curve only when they differ
+    let single = windows.len() == 1;
+    for (a, b, label) in windows {
+        let name = if single {
+            "fit window".to_string()
+        } else {
+            format!("fit window ({label})")
+        };
+        chart.band(a, b, name);
     }
     chart
 }
