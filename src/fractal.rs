@@ -24,7 +24,7 @@
 //! (linear interpolation in log–log) over the overlap, found by a grid search in `ln α` refined
 //! by golden section; its error comes from the curvature of χ² at the minimum and a bootstrap.
 //!
-//! S(q) tables are read by column name with aliases (`q`; `S`, `s`, `sq`; `err`, `sem`,
+//! S(q) tables are read by column name with aliases (`q`; `S`, `s`, `sq`; `S_err`, `err`, `sem`,
 //! `stderr`; `count`, `n`), so the CSV written by `powerjam sq` and hand-made tables both work.
 
 use std::path::Path;
@@ -57,8 +57,8 @@ pub const COUNT_ALIASES: &[&str] = &["count", "n", "nvec", "n_vectors", "vectors
 impl Curve {
     /// A curve from `q` and `S` (equal lengths, finite values).
     pub fn new(q: Vec<f64>, s: Vec<f64>) -> Result<Self> {
-        check_column("q", &q, q.len())?;
-        check_column("S", &s, q.len())?;
+        check_column("q", &q, q.len(), false)?;
+        check_column("S", &s, q.len(), false)?;
         Ok(Curve {
             label: String::new(),
             q,
@@ -85,14 +85,16 @@ impl Curve {
         Ok(c)
     }
 
+    /// Standard errors of S (NaN where unknown: such points get the median relative error).
     pub fn with_err(mut self, err: Vec<f64>) -> Result<Self> {
-        check_column("err", &err, self.q.len())?;
+        check_column("err", &err, self.q.len(), true)?;
         self.err = Some(err);
         Ok(self)
     }
 
+    /// Wave vectors per point (NaN where unknown).
     pub fn with_count(mut self, count: Vec<f64>) -> Result<Self> {
-        check_column("count", &count, self.q.len())?;
+        check_column("count", &count, self.q.len(), true)?;
         self.count = Some(count);
         Ok(self)
     }
@@ -164,8 +166,12 @@ impl Curve {
                 Error::parse(path, line, format!("malformed CSV row: {err}"))
             })?;
             let line = rec.position().map(|p| p.line()).unwrap_or(0);
-            let get = |k: usize, name: &str| -> Result<f64> {
+            let get = |k: usize, name: &str, optional: bool| -> Result<f64> {
                 let field = rec.get(k).unwrap_or("");
+                // `powerjam sq` leaves S_err empty where it does not apply (a single vector)
+                if optional && field.is_empty() {
+                    return Ok(f64::NAN);
+                }
                 let v: f64 = field.parse().map_err(|_| {
                     Error::parse(
                         path,
@@ -182,13 +188,13 @@ impl Curve {
                 }
                 Ok(v)
             };
-            q.push(get(qi, &headers[qi])?);
-            s.push(get(si, &headers[si])?);
+            q.push(get(qi, &headers[qi], false)?);
+            s.push(get(si, &headers[si], false)?);
             if let Some(k) = ei {
-                e.push(get(k, &headers[k])?);
+                e.push(get(k, &headers[k], true)?);
             }
             if let Some(k) = ni {
-                n.push(get(k, &headers[k])?);
+                n.push(get(k, &headers[k], true)?);
             }
         }
         if q.is_empty() {
@@ -265,14 +271,17 @@ impl Curve {
     }
 }
 
-fn check_column(name: &str, v: &[f64], n: usize) -> Result<()> {
+fn check_column(name: &str, v: &[f64], n: usize, nan_is_unknown: bool) -> Result<()> {
     if v.len() != n {
         return Err(Error::Param(format!(
             "column {name} has {} values but q has {n}",
             v.len()
         )));
     }
-    if let Some(k) = v.iter().position(|x| !x.is_finite()) {
+    if let Some(k) = v
+        .iter()
+        .position(|x| !x.is_finite() && !(nan_is_unknown && x.is_nan()))
+    {
         return Err(Error::Param(format!(
             "column {name}: value {} at row {k} is not finite",
             v[k]
@@ -1146,6 +1155,19 @@ mod tests {
         assert_eq!(c.err, Some(vec![0.5, 0.1]));
         assert_eq!(c.count, Some(vec![12.0, 40.0]));
         assert_eq!(c.label, "sq");
+        // the table `powerjam sq` writes, with an empty S_err where a bin holds one vector
+        let sq = "q_lo,q_hi,q,S,S_err,count,level,alias_bias\n\
+                  0.1,0.12,0.11,5.0,,1,1,\n0.12,0.14,0.13,4.0,0.4,6,1,1e-9\n";
+        let c = Curve::parse_csv(p, sq).unwrap();
+        assert_eq!(c.q, vec![0.11, 0.13]);
+        assert!(c.err.as_ref().unwrap()[0].is_nan());
+        assert_eq!(c.err.as_ref().unwrap()[1], 0.4);
+        assert_eq!(c.count, Some(vec![1.0, 6.0]));
+        let (sig, w) = c.sigma_log();
+        assert_eq!(w, Weighting::StandardError);
+        assert_eq!(sig, vec![1.0, 0.1], "a lone vector has relative error 1");
+        let e = Curve::parse_csv(p, "q,S\n1,\n").unwrap_err().to_string();
+        assert!(e.contains("sq.csv:2"), "{e}");
         let c = Curve::parse_csv(p, "Q, s\n1,2\n").unwrap();
         assert!(c.err.is_none() && c.count.is_none());
         let e = Curve::parse_csv(p, "x,y\n1,2\n").unwrap_err().to_string();

@@ -81,8 +81,11 @@ fn analyse<const D: usize>(
     if !scan.contains(&args.tol) {
         scan.insert(0, args.tol);
     }
+    let spin = crate::progress::spinner(&format!("contacts of {} particles", p.len()));
     let network = ContactNetwork::compute(p, args.tol)?;
+    spin.set_message("peeling rattlers");
     let rattlers = Rattlers::compute(&network, zmin);
+    spin.finish_and_clear();
     let mut stats = PackingStats::compute(p, &network, &rattlers, args.size_bins, &scan)?;
     let hemi = args
         .hemisphere
