@@ -40,6 +40,18 @@ struct Report<'a> {
     fit: &'a PowerLawFit,
     /// "explicit", "paper-default" or "auto".
     window_source: &'static str,
+    /// With --auto: the range searched and the settings used.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    search: Option<Search>,
+}
+
+#[derive(Serialize)]
+struct Search {
+    q_lo: f64,
+    q_hi: f64,
+    slope_tol: f64,
+    min_decades: f64,
+    local_decades: f64,
 }
 
 #[derive(Serialize)]
@@ -50,6 +62,7 @@ struct SlopeRow {
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     let curve = Curve::read_csv(&args.file)?;
+    let mut search = None;
     let (fit, source, local): (PowerLawFit, &str, Option<LocalSlopes>) = if args.window.auto {
         let (f, w) = auto_fit(&curve, &args.window.auto_window()).map_err(|e| {
             // still leave the local slopes behind: they show why
@@ -59,6 +72,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             }
             anyhow::anyhow!("{}: {e}", args.file.display())
         })?;
+        let o = args.window.auto_window();
+        search = Some(Search {
+            q_lo: w.search_lo,
+            q_hi: w.search_hi,
+            slope_tol: o.slope_tol,
+            min_decades: o.min_decades,
+            local_decades: o.local_decades,
+        });
         (f, "auto", Some(w.local))
     } else {
         let (a, b) = args.window.explicit();
@@ -78,6 +99,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         file: args.file.display().to_string(),
         fit: &fit,
         window_source: source,
+        search,
     };
     if let Some(path) = &args.output {
         crate::output::write_json(path, &report)?;
