@@ -67,7 +67,9 @@ RAYON_NUM_THREADS=1 "$PJ" bench contacts run "$WORK/big.data" --repeat 3 --json 
 
 # ---------------------------------------------------------------------------------------------
 # 3. LAMMPS (one rank, the Python module of the PyPI build) on the same big.data:
-#    run 0 without and with compute rattlers/atom; the difference is the rattler computation
+#    `run 0` = setup, neighbor build and forces; then 20 steps with and without
+#    compute rattlers/atom in the thermo output (21 invocations), whose difference is the cost
+#    of one rattler computation given LAMMPS's neighbor list (it copies the pair list)
 (cd "$WORK" && "$PY" - <<'EOF' > lammps.json
 import json, time
 from lammps import lammps, LMP_STYLE_GLOBAL, LMP_TYPE_SCALAR
@@ -83,23 +85,31 @@ neigh_modify delay 0 every 1 check yes collection/interval 6 2 4 8 16 32 50.05
 comm_modify mode multi vel yes reduce/multi
 pair_style gran/hooke 1.0 0.0 0.5 0.0 0.0 0
 pair_coeff * *
+fix nve all nve/sphere
 thermo_style custom step
+thermo 1
 """)
-def timed(reps=3):
+def timed(cmd, reps=3):
     best = float("inf")
     for _ in range(reps):
         t = time.perf_counter()
-        L.command("run 0 post no")
+        L.command(cmd)
         best = min(best, time.perf_counter() - t)
     return best
-setup = timed()
+run0 = timed("run 0 post no")
 L.command("compute r all rattlers/atom radius 4 1000")
 L.command("thermo_style custom step c_r")
-with_r = timed()
+run0_r = timed("run 0 post no")
+# the flags of the packing as read (run 0 moves nothing); the timing runs below move it a bit
 n = L.extract_compute("r", LMP_STYLE_GLOBAL, LMP_TYPE_SCALAR)
+L.command("thermo_style custom step")
+plain = timed("run 20 post no", 2)
+L.command("thermo_style custom step c_r")
+with_r = timed("run 20 post no", 2)
 print(json.dumps({"version": L.version(), "atoms": L.get_natoms(), "rattlers": n,
-                  "run0_s": setup, "run0_rattlers_s": with_r,
-                  "rattlers_only_s": with_r - setup}))
+                  "run0_s": run0, "run0_rattlers_s": run0_r,
+                  "run20_s": plain, "run20_rattlers_s": with_r,
+                  "rattlers_per_call_s": (with_r - plain) / 21}))
 EOF
 )
 
@@ -127,13 +137,17 @@ print(f"powerjam contacts + rattlers ({o['threads']} threads): {o['total']['min_
       f"(neighbor list {o['neighbor']['min_s']:.3f} s, network {o['network']['min_s']:.3f} s, "
       f"peel {o['peel']['min_s']:.3f} s)")
 print(f"powerjam contacts + rattlers (1 thread):  {o1['total']['min_s']:.3f} s")
-print(f"LAMMPS run 0 (neighbor build + forces):   {l['run0_s']:.3f} s")
-print(f"LAMMPS run 0 + compute rattlers/atom:     {l['run0_rattlers_s']:.3f} s "
-      f"(rattlers alone {l['rattlers_only_s']:.3f} s)")
-print(f"ratio LAMMPS rattlers alone / powerjam total, 1 thread each: "
-      f"{l['rattlers_only_s'] / o1['total']['min_s']:.2f}")
-print(f"ratio LAMMPS run 0 + rattlers / powerjam total ({o['threads']} threads): "
-      f"{l['run0_rattlers_s'] / o['total']['min_s']:.2f}")
+print(f"LAMMPS run 0 (setup, neighbor build, forces), 1 rank:        {l['run0_s']:.3f} s "
+      f"({l['run0_rattlers_s']:.3f} s with compute rattlers/atom)")
+print(f"LAMMPS compute rattlers/atom per call, given its neighbor list: {l['rattlers_per_call_s']:.4f} s "
+      f"(20 steps: {l['run20_s']:.3f} s without, {l['run20_rattlers_s']:.3f} s with)")
+given = o1["network"]["min_s"] + o1["peel"]["min_s"]
+print(f"given a neighbor list (1 thread / 1 rank): powerjam contacts + peel {given:.4f} s, "
+      f"LAMMPS rattlers/atom {l['rattlers_per_call_s']:.4f} s: LAMMPS / powerjam = "
+      f"{l['rattlers_per_call_s'] / given:.1f}")
+print(f"from positions (1 thread / 1 rank): powerjam {o1['total']['min_s']:.3f} s, LAMMPS run 0 + "
+      f"rattlers (includes pair forces) {l['run0_rattlers_s']:.3f} s: LAMMPS / powerjam = "
+      f"{l['run0_rattlers_s'] / o1['total']['min_s']:.2f}")
 print("neighbor-list build at lambda = 300 (2d, skin 0.3): N, D_max, us/particle (collections), us/particle (one grid)")
 for row in s:
     single = f"{row['single_us_per_particle']:.3f}" if row["single_us_per_particle"] else "-"

@@ -5,7 +5,9 @@
 //! spheres carry no force under a Hookean law, and LAMMPS `compute rattlers/atom` uses the same
 //! strict test `r² < (Rᵢ + Rⱼ)²`). `rᵢⱼ` is the minimum image in the triclinic cell. Candidate
 //! pairs come from the size-aware [`crate::neighbor`] list with skin 0 (or `−tol` when a
-//! negative tolerance asks for near-contacts), so building the network costs `O(N log λ)`.
+//! negative tolerance asks for near-contacts), so building the network costs `O(N log λ)`; an
+//! engine that already holds a valid Verlet list passes it instead
+//! ([`ContactNetwork::from_neighbor_list`]).
 //! Note that LAMMPS `compute contact/atom` counts `r ≤ Rᵢ + Rⱼ`, i.e. it also counts exactly
 //! touching pairs; the two agree on any packing without pairs at `δ = 0` to round-off.
 //!
@@ -105,6 +107,48 @@ impl ContactNetwork {
             &packing.diameters,
             settings,
         )?;
+        Ok(Self::collect(packing, &nl, tol))
+    }
+
+    /// The contacts `δ > tol` among the pairs of an existing neighbor list (e.g. the DEM's
+    /// Verlet list), without a new search. The list must still cover the packing: built with a
+    /// skin of at least `−tol` and not yet in need of a rebuild for these positions and cell (a
+    /// list with skin 0 must have been built for exactly these positions).
+    pub fn from_neighbor_list<const D: usize>(
+        packing: &Packing<D>,
+        nl: &NeighborList<D>,
+        tol: f64,
+    ) -> Result<Self> {
+        let n = packing.len();
+        if nl.len() != n {
+            return Err(Error::Param(format!(
+                "the neighbor list has {} particles, the packing {n}",
+                nl.len()
+            )));
+        }
+        if !(tol.is_finite() && nl.settings().skin >= -tol) {
+            return Err(Error::Param(format!(
+                "a neighbor list with skin {} cannot hold every pair with δ > {tol}; build it \
+                 with a skin of at least {}",
+                nl.settings().skin,
+                (-tol).max(0.0)
+            )));
+        }
+        // a skin-0 list allows no motion at all (`needs_rebuild` is always true): it is taken
+        // as built for these very positions
+        if nl.settings().skin > 0.0 && nl.needs_rebuild(&packing.cell, &packing.positions) {
+            return Err(Error::Param(
+                "the particles moved too far since the neighbor list was built; rebuild it \
+                 before counting contacts"
+                    .into(),
+            ));
+        }
+        Ok(Self::collect(packing, nl, tol))
+    }
+
+    /// Keeps the listed pairs with `δ > tol`.
+    fn collect<const D: usize>(packing: &Packing<D>, nl: &NeighborList<D>, tol: f64) -> Self {
+        let n = packing.len();
         let cell = &packing.cell;
         let pos = &packing.positions;
         let dia = &packing.diameters;
@@ -142,7 +186,7 @@ impl ContactNetwork {
             pairs.extend_from_slice(&p);
             overlaps.extend_from_slice(&o);
         }
-        Ok(Self::from_pairs(n, tol, pairs, overlaps))
+        Self::from_pairs(n, tol, pairs, overlaps)
     }
 
     /// Builds the network from a pair list (each pair once, any order).
@@ -1211,6 +1255,42 @@ mod tests {
         assert_eq!(s.tolerance_scan[0].rattlers, s.rattlers);
         let text = s.to_text();
         assert!(text.contains("φ_R") && text.contains("isostatic"));
+    }
+
+    #[test]
+    fn contacts_from_a_verlet_list_equal_a_fresh_search() {
+        let p = random_packing::<3>(8, 600, &[1.0, -2.0, 0.5]);
+        let nl = NeighborList::build(
+            &p.cell,
+            &p.positions,
+            &p.diameters,
+            NeighborSettings::default(),
+        )
+        .unwrap();
+        let a = ContactNetwork::compute(&p, 0.0).unwrap();
+        let b = ContactNetwork::from_neighbor_list(&p, &nl, 0.0).unwrap();
+        let sorted = |n: &ContactNetwork| {
+            let mut v = n.pairs().to_vec();
+            v.sort();
+            v
+        };
+        assert_eq!(sorted(&a), sorted(&b));
+        // a list without skin cannot serve a negative tolerance; a stale list is refused
+        let tight = NeighborList::build(
+            &p.cell,
+            &p.positions,
+            &p.diameters,
+            NeighborSettings {
+                skin: 0.0,
+                collection_ratio: 2.0,
+            },
+        )
+        .unwrap();
+        assert!(ContactNetwork::from_neighbor_list(&p, &tight, -0.1).is_err());
+        let mut moved = p.clone();
+        moved.positions[0][0] += 1.0;
+        let e = ContactNetwork::from_neighbor_list(&moved, &nl, 0.0).unwrap_err();
+        assert!(e.to_string().contains("rebuild"), "{e}");
     }
 
     #[test]

@@ -126,9 +126,9 @@ struct ContactsBench {
     phi_r: f64,
     z_nr: f64,
     peel_sweeps: u32,
-    /// Neighbor list (skin 0) alone.
+    /// Neighbor list (skin 0).
     neighbor: Timing,
-    /// Contact network, neighbor build included.
+    /// Contact network from that list (the δ > 0 test and the symmetric adjacency).
     network: Timing,
     /// Worklist peel.
     peel: Timing,
@@ -234,7 +234,7 @@ fn run_contacts(args: RunArgs) -> anyhow::Result<()> {
         );
         for (name, t) in [
             ("neighbor list (skin 0)", &report.neighbor),
-            ("contact network", &report.network),
+            ("contacts from the list", &report.network),
             ("rattler peel", &report.peel),
             ("contacts + rattlers", &report.total),
         ] {
@@ -272,16 +272,15 @@ fn bench_packing<const D: usize>(
                 collection_ratio: 2.0,
             },
         )?;
-        tn.push(t0.elapsed().as_secs_f64());
-        drop(nl);
         let t1 = Instant::now();
-        let net = ContactNetwork::compute(p, 0.0)?;
+        let net = ContactNetwork::from_neighbor_list(p, &nl, 0.0)?;
         let t2 = Instant::now();
         let r = Rattlers::compute(&net, zmin);
         let t3 = Instant::now();
+        tn.push((t1 - t0).as_secs_f64());
         tc.push((t2 - t1).as_secs_f64());
         tp.push((t3 - t2).as_secs_f64());
-        tt.push((t3 - t1).as_secs_f64());
+        tt.push((t3 - t0).as_secs_f64());
         last = Some((net.contact_count(), r));
         bar.inc(1);
     }
