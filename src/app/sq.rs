@@ -1,9 +1,297 @@
-//! `powerjam sq` (being written).
+//! `powerjam sq FILE`: the static structure factor S(q) of a packing (data file or any dump
+//! frame), radially averaged, as CSV (`-o`), JSON (`--json`) and a log–log plot (`--plot`).
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+use serde::Serialize;
+
+use crate::app::input::{InputArgs, Loaded};
+use crate::packing::Packing;
+use crate::sq::{
+    dims, human_bytes, parse_bytes, Binning, Method, SqResult, StructureFactor, Weights,
+};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum WeightArg {
+    /// b_j = 1 (the paper).
+    Unit,
+    /// b_j = D_j^d (volume-weighted scattering).
+    Volume,
+}
 
 /// Arguments of `powerjam sq`.
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+pub struct Args {
+    #[command(flatten)]
+    pub input: InputArgs,
+    /// Output CSV: q_lo,q_hi,q,S,S_err,count,level,alias_bias (stdout when no output is named).
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
+    /// Print a JSON summary (settings, levels, bins, warnings) on stdout.
+    #[arg(long)]
+    pub json: bool,
+    /// Log–log plot of S(q) with standard errors (PNG or SVG by extension).
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
+    /// Also write every wave vector used (n, |q|, S, level) as CSV.
+    #[arg(long)]
+    pub vectors: Option<PathBuf>,
+    #[arg(long, value_enum, default_value = "nufft")]
+    pub method: Method,
+    /// NUFFT tolerance: per-vector error of S below tol·max(S, 1).
+    #[arg(long, default_value_t = 1e-6)]
+    pub tol: f64,
+    /// Smallest |q| (default: the shortest wave vector of the cell).
+    #[arg(long, default_value_t = 0.0)]
+    pub qmin: f64,
+    /// Largest |q| (length units of the file; σ = 1 in the paper).
+    #[arg(long, default_value_t = 10.0)]
+    pub qmax: f64,
+    /// Log-spaced bins per decade of q.
+    #[arg(long, default_value_t = 10.0)]
+    pub bins_per_decade: f64,
+    /// One bin per distinct |q| (shell) instead of log-spaced bins.
+    #[arg(long, conflicts_with = "bin_width")]
+    pub shells: bool,
+    /// Linear bins of this width instead of log-spaced bins.
+    #[arg(long)]
+    pub bin_width: Option<f64>,
+    /// Modes per folding level along the longest cell vector (default 63 in 3d, 1023 in 2d;
+    /// lower it to save memory).
+    #[arg(long)]
+    pub modes: Option<usize>,
+    /// Folding factor between levels (levels f = 1, K, K², …).
+    #[arg(long, default_value_t = 4)]
+    pub fold: u64,
+    /// Grid upsampling σ (default: chosen for speed, 1.25–2; 1 for cic/tsc).
+    #[arg(long)]
+    pub sigma: Option<f64>,
+    /// Direct method: at most this many vectors per bin, drawn at random with --seed.
+    #[arg(long)]
+    pub max_per_bin: Option<usize>,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Scattering lengths b_j.
+    #[arg(long, value_enum, default_value = "unit")]
+    pub weights: WeightArg,
+    /// Leave out rattlers, read from a per-atom flags column of the dump (rattler, c_ratt,
+    /// c_rattlers, … — any column whose name contains "ratt"; non-zero = rattler).
+    #[arg(long)]
+    pub exclude_rattlers: bool,
+    /// Refuse to start when the estimated peak memory exceeds this (e.g. 4G, 512M).
+    #[arg(long, default_value = "4G", value_parser = parse_bytes)]
+    pub max_memory: u64,
+}
 
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("powerjam sq is not available in this build yet")
+/// The per-atom rattler flags of a loaded frame: the first extra column whose name contains
+/// "ratt" (case-insensitive), as `(name, is_rattler)`. Fails on a value that is not finite.
+pub fn rattler_flags(loaded: &Loaded) -> anyhow::Result<Option<(String, Vec<bool>)>> {
+    let Some((name, col)) = loaded
+        .extra
+        .iter()
+        .find(|(n, _)| n.to_ascii_lowercase().contains("ratt"))
+    else {
+        return Ok(None);
+    };
+    if let Some(i) = col.iter().position(|v| !v.is_finite()) {
+        anyhow::bail!(
+            "{}: rattler flag column {name} has the non-finite value {} at atom {} (row {} of the frame)",
+            loaded.source.display(),
+            col[i],
+            i + 1,
+            i + 1
+        );
+    }
+    Ok(Some((
+        name.clone(),
+        col.iter().map(|&v| v != 0.0).collect(),
+    )))
+}
+
+#[derive(Serialize)]
+struct Summary<'a> {
+    file: String,
+    timestep: Option<u64>,
+    dim: usize,
+    particles: usize,
+    used: usize,
+    rattlers_excluded: Option<usize>,
+    rattler_column: Option<String>,
+    weights: &'static str,
+    result: &'a SqResult,
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let loaded = args.input.load()?;
+    let rattlers = if args.exclude_rattlers {
+        match rattler_flags(&loaded)? {
+            Some(f) => Some(f),
+            None => anyhow::bail!(
+                "--exclude-rattlers needs a per-atom rattler flags column in {} (e.g. the output of \
+                 LAMMPS `compute rattlers/atom` dumped as c_rattlers, or a column named rattler); \
+                 {}",
+                loaded.source.display(),
+                if loaded.extra.is_empty() {
+                    "this file has none (data files never do): dump the flags with the frame".to_string()
+                } else {
+                    format!(
+                        "its extra columns are {}",
+                        loaded
+                            .extra
+                            .iter()
+                            .map(|(n, _)| n.as_str())
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    )
+                }
+            ),
+        }
+    } else {
+        None
+    };
+    crate::with_packing!(&loaded.packing, p => run_dim(&args, &loaded, p, rattlers.as_ref()))
+}
+
+fn run_dim<const D: usize>(
+    args: &Args,
+    loaded: &Loaded,
+    full: &Packing<D>,
+    rattlers: Option<&(String, Vec<bool>)>,
+) -> anyhow::Result<()> {
+    let subset;
+    let p = match rattlers {
+        Some((name, flags)) => {
+            anyhow::ensure!(
+                flags.len() == full.len(),
+                "{}: column {name} has {} values for {} atoms",
+                loaded.source.display(),
+                flags.len(),
+                full.len()
+            );
+            let keep: Vec<bool> = flags.iter().map(|r| !r).collect();
+            subset = full.subset(&keep);
+            anyhow::ensure!(
+                !subset.is_empty(),
+                "{}: every atom is flagged a rattler in column {name}; nothing is left for S(q)",
+                loaded.source.display()
+            );
+            &subset
+        }
+        None => full,
+    };
+    let binning = if args.shells {
+        Binning::Shells
+    } else if let Some(w) = args.bin_width {
+        Binning::Linear { width: w }
+    } else {
+        Binning::Log {
+            per_decade: args.bins_per_decade,
+        }
+    };
+    let sf = StructureFactor {
+        method: args.method,
+        tol: args.tol,
+        q_min: args.qmin,
+        q_max: args.qmax,
+        binning,
+        modes: args.modes,
+        fold: args.fold,
+        sigma: args.sigma,
+        max_per_bin: args.max_per_bin,
+        seed: args.seed,
+        max_memory: Some(args.max_memory),
+        keep_vectors: args.vectors.is_some(),
+        progress: true,
+    };
+    let plan = sf.plan(&p.cell, p.len())?;
+    let l0 = &plan.levels[0];
+    eprintln!(
+        "sq: {} of {} particles, {}d, {}{}: estimated peak memory {}",
+        p.len(),
+        full.len(),
+        D,
+        args.method,
+        if l0.grid.is_empty() {
+            format!(", {} vectors", l0.vectors)
+        } else {
+            format!(
+                ", {} level(s) f = {} on {} grids ({})",
+                plan.levels.len(),
+                plan.levels
+                    .iter()
+                    .map(|l| l.fold.to_string())
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                dims(&l0.grid),
+                l0.kernel
+            )
+        },
+        human_bytes(plan.memory_bytes)
+    );
+    let weights = match args.weights {
+        WeightArg::Unit => Weights::Unit,
+        WeightArg::Volume => Weights::Volume,
+    };
+    let res = sf.compute(p, &weights)?;
+    for w in &res.warnings {
+        eprintln!("sq: warning: {w}");
+    }
+    if let Some(out) = &args.output {
+        res.write_csv(out)
+            .with_context(|| format!("writing {}", out.display()))?;
+    }
+    if let Some(path) = &args.vectors {
+        let mut text = String::from("n0,n1,n2,q,S,level\n");
+        for v in res.vectors.as_deref().unwrap_or(&[]) {
+            text.push_str(&format!(
+                "{},{},{},{},{},{}\n",
+                v.n[0], v.n[1], v.n[2], v.q, v.s, v.level
+            ));
+        }
+        crate::output::write_atomic(path, |w| std::io::Write::write_all(w, text.as_bytes()))?;
+    }
+    if let Some(path) = &args.plot {
+        let title = format!(
+            "S(q) of {}{} ({} particles, {})",
+            loaded
+                .source
+                .file_name()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default(),
+            loaded
+                .timestep
+                .map(|t| format!(", step {t}"))
+                .unwrap_or_default(),
+            p.len(),
+            args.method
+        );
+        res.chart(&title).save(path)?;
+    }
+    if args.json {
+        crate::app::print_json(&Summary {
+            file: loaded.source.display().to_string(),
+            timestep: loaded.timestep,
+            dim: D,
+            particles: full.len(),
+            used: p.len(),
+            rattlers_excluded: rattlers.map(|(_, f)| f.iter().filter(|r| **r).count()),
+            rattler_column: rattlers.map(|(n, _)| n.clone()),
+            weights: match args.weights {
+                WeightArg::Unit => "unit",
+                WeightArg::Volume => "volume",
+            },
+            result: &res,
+        })?;
+    } else if args.output.is_none() {
+        print!("{}", res.to_csv());
+    } else {
+        eprintln!(
+            "sq: {} bins from {} vectors in {:.2} s",
+            res.bins.len(),
+            res.vectors_used,
+            res.wall_seconds
+        );
+    }
+    Ok(())
 }

@@ -103,6 +103,8 @@ pub(crate) struct Edges {
     count: usize,
     q_min: f64,
     q_max: f64,
+    /// `count + 1` edges, unclipped.
+    at: Vec<f64>,
 }
 
 impl Edges {
@@ -116,6 +118,13 @@ impl Edges {
         let pos = |q: f64| if log { step * q.log10() } else { q / step };
         let first = pos(q_min).floor() as i64;
         let last = (pos(q_max).ceil() as i64).max(first + 1);
+        let edge = |i: i64| {
+            if log {
+                10f64.powf(i as f64 / step)
+            } else {
+                i as f64 * step
+            }
+        };
         Some(Edges {
             log,
             step,
@@ -123,19 +132,12 @@ impl Edges {
             count: (last - first) as usize,
             q_min,
             q_max,
+            at: (first..=last).map(edge).collect(),
         })
     }
 
     pub fn len(&self) -> usize {
         self.count
-    }
-
-    fn edge(&self, i: i64) -> f64 {
-        if self.log {
-            10f64.powf(i as f64 / self.step)
-        } else {
-            i as f64 * self.step
-        }
     }
 
     /// Bin of `q` (which must lie in `[q_min, q_max]`).
@@ -146,20 +148,21 @@ impl Edges {
         } else {
             q / self.step
         };
-        let mut i = p.floor() as i64 - self.first;
+        let i = (super::kernel::floor(p) as i64 - self.first).clamp(0, self.count as i64 - 1);
+        let mut i = i as usize;
         // the floor of a value computed in floating point can land one bin off at an edge
-        if i > 0 && q < self.edge(self.first + i) {
+        if i > 0 && q < self.at[i] {
             i -= 1;
-        } else if (i as usize) + 1 < self.count && q >= self.edge(self.first + i + 1) {
+        } else if i + 1 < self.count && q >= self.at[i + 1] {
             i += 1;
         }
-        i.clamp(0, self.count as i64 - 1) as usize
+        i
     }
 
     /// Edges of bin `i`, clipped to `[q_min, q_max]`.
     pub fn bounds(&self, i: usize) -> (f64, f64) {
-        let lo = self.edge(self.first + i as i64).max(self.q_min);
-        let hi = self.edge(self.first + i as i64 + 1).min(self.q_max);
+        let lo = self.at[i].max(self.q_min);
+        let hi = self.at[i + 1].min(self.q_max);
         (lo, hi)
     }
 }

@@ -131,6 +131,34 @@ impl EsKernel {
     }
 }
 
+/// `⌊x⌋` by truncation (|x| < 2⁶³): the baseline x86-64 target has no rounding instruction,
+/// and `f64::floor` is a library call in the spreading loops.
+#[inline(always)]
+pub fn floor(x: f64) -> f64 {
+    let t = x as i64 as f64;
+    if t > x {
+        t - 1.0
+    } else {
+        t
+    }
+}
+
+/// `⌈x⌉` by truncation (|x| < 2⁶³).
+#[inline(always)]
+pub fn ceil(x: f64) -> f64 {
+    let t = x as i64 as f64;
+    if t < x {
+        t + 1.0
+    } else {
+        t
+    }
+}
+
+/// Lanes of the Horner evaluation for width `w` (the width rounded up to 4, 8, 12 or 16).
+pub fn horner_lanes(w: usize) -> usize {
+    w.div_ceil(4) * 4
+}
+
 fn es(z: f64, beta: f64) -> f64 {
     if z.abs() >= 1.0 {
         0.0
@@ -217,12 +245,13 @@ impl Kernel for EsKernel {
     #[inline]
     fn weights(&self, x: f64, out: &mut [f64; MAX_WIDTH]) -> i64 {
         let a = x - 0.5 * self.w as f64;
-        let l0 = a.ceil();
+        let l0 = ceil(a);
         let v = 2.0 * (l0 - a) - 1.0;
-        if self.w <= 8 {
-            self.horner::<8>(v, out);
-        } else {
-            self.horner::<16>(v, out);
+        match self.w {
+            0..=4 => self.horner::<4>(v, out),
+            5..=8 => self.horner::<8>(v, out),
+            9..=12 => self.horner::<12>(v, out),
+            _ => self.horner::<16>(v, out),
         }
         l0 as i64
     }
@@ -278,13 +307,13 @@ impl Kernel for BSpline {
     #[inline]
     fn weights(&self, x: f64, out: &mut [f64; MAX_WIDTH]) -> i64 {
         if self.order == 2 {
-            let l0 = x.floor();
+            let l0 = floor(x);
             let t = x - l0;
             out[0] = 1.0 - t;
             out[1] = t;
             l0 as i64
         } else {
-            let r = x.round();
+            let r = floor(x + 0.5);
             let d = x - r;
             out[0] = 0.5 * (0.5 - d) * (0.5 - d);
             out[1] = 0.75 - d * d;
@@ -346,6 +375,26 @@ pub fn gauss_legendre_01(n: usize) -> Vec<(f64, f64)> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn truncating_floor_and_ceil_agree_with_std() {
+        for &x in &[
+            0.0,
+            -0.0,
+            0.5,
+            -0.5,
+            1.0,
+            -1.0,
+            2.999999,
+            -2.999999,
+            1e15 + 0.5,
+            -7.0,
+            3.0,
+        ] {
+            assert_eq!(floor(x), x.floor(), "{x}");
+            assert_eq!(ceil(x), x.ceil(), "{x}");
+        }
+    }
 
     #[test]
     fn gauss_legendre_integrates_polynomials_and_smooth_functions() {

@@ -385,9 +385,11 @@ impl StructureFactor {
                     let (w, beta) = kernel::es_parameters(self.tol / RHO_MARGIN, sig);
                     let m: [usize; D] = std::array::from_fn(|a| m0[a].max(fft_size(2 * w)));
                     let nodes: f64 = m.iter().map(|&v| v as f64).product();
+                    // per point: the tensor-product spread and D Horner evaluations
+                    let per_point =
+                        (w as f64).powi(D as i32) + (D * kernel::horner_lanes(w) * (w + 3)) as f64;
                     let cost = levels as f64
-                        * (COST_SPREAD * n as f64 * (w as f64).powi(D as i32)
-                            + COST_FFT * nodes * nodes.log2());
+                        * (COST_SPREAD * n as f64 * per_point + COST_FFT * nodes * nodes.log2());
                     let memory = self.grid_memory(&m, k, w, n);
                     let fits = self.max_memory.map_or(true, |lim| memory <= lim);
                     let key = if fits { cost } else { 1e300 + memory as f64 };

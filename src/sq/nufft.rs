@@ -33,7 +33,7 @@ use super::lattice::in_half_space;
 use crate::cell::Vector;
 
 /// Target tile edge (grid nodes) in 3d and 2d.
-const TILE_3D: usize = 16;
+const TILE_3D: usize = 32;
 const TILE_2D: usize = 64;
 /// FFT lines gathered per task in the strided passes.
 const LINES: usize = 16;
@@ -388,7 +388,7 @@ impl<const D: usize> Tiles<D> {
     fn grid_coords(&self, s: &Vector<D>, fold: f64) -> [f64; D] {
         std::array::from_fn(|a| {
             let v = s[a] * fold;
-            let mut fr = v - v.floor();
+            let mut fr = v - super::kernel::floor(v);
             if fr >= 1.0 {
                 fr = 0.0;
             }
@@ -497,7 +497,7 @@ impl<const D: usize> Tiles<D> {
         grid: &SharedMut<'_, f64>,
     ) {
         let c = self.coords(t);
-        let maps: Vec<Vec<usize>> = (0..D)
+        let maps: Vec<Vec<usize>> = (0..D - 1)
             .map(|a| {
                 let o = self.start(a, c[a]) as i64 - self.pad as i64;
                 let m = self.m[a] as i64;
@@ -506,22 +506,45 @@ impl<const D: usize> Tiles<D> {
                     .collect()
             })
             .collect();
+        // the last axis wraps at most twice: split each row into contiguous segments
+        let ml = self.m[D - 1];
+        let o =
+            (self.start(D - 1, c[D - 1]) as i64 - self.pad as i64).rem_euclid(ml as i64) as usize;
+        let last = dims[D - 1];
+        let mut segments: Vec<(usize, usize, usize)> = Vec::new(); // (local, global, len)
+        let mut i = 0;
+        while i < last {
+            let g = (o + i) % ml;
+            let len = (last - i).min(ml - g);
+            segments.push((i, g, len));
+            i += len;
+        }
         let mut gstride = [1usize; D];
         for a in (0..D - 1).rev() {
             gstride[a] = gstride[a + 1] * self.m[a + 1];
         }
-        let last = dims[D - 1];
         let rows = local.len() / last;
+        let mut idx = [0usize; D];
         for r in 0..rows {
             let lrow = &local[r * last..(r + 1) * last];
             let mut base = 0usize;
-            let mut rem = r;
-            for a in (0..D - 1).rev() {
-                base += maps[a][rem % dims[a]] * gstride[a];
-                rem /= dims[a];
+            for a in 0..D - 1 {
+                base += maps[a][idx[a]] * gstride[a];
             }
-            for (v, &g) in lrow.iter().zip(&maps[D - 1]) {
-                *grid.at(base + g) += *v;
+            for &(l, g, len) in &segments {
+                let dst = std::slice::from_raw_parts_mut(grid.ptr.add(base + g), len);
+                debug_assert!(base + g + len <= grid.len);
+                for (d, v) in dst.iter_mut().zip(&lrow[l..l + len]) {
+                    *d += *v;
+                }
+            }
+            // odometer over the leading axes
+            for a in (0..D - 1).rev() {
+                idx[a] += 1;
+                if idx[a] < dims[a] {
+                    break;
+                }
+                idx[a] = 0;
             }
         }
     }
