@@ -29,12 +29,6 @@ fn max_error<const D: usize>(
         let se = r.norm_sqr() / n;
         worst = worst.max((v.s - se).abs() / se.max(1.0));
     }
-    if std::env::var_os("SQ_NOASSERT").is_some() {
-        eprintln!(
-            "  σ = {:.3} w = {} grid {:?}",
-            res.levels[0].sigma, res.levels[0].kernel_width, res.levels[0].grid
-        );
-    }
     let mut levels: Vec<u64> = res.bins.iter().map(|b| b.level).collect();
     levels.dedup();
     (worst, levels)
@@ -63,7 +57,7 @@ fn run_case<const D: usize>(name: &str, cell: &Cell<D>, s: &[Vector<D>], modes: 
                 "{name}: expected three folding levels, got {levels:?}"
             );
             assert!(
-                std::env::var_os("SQ_NOASSERT").is_some() || err <= 10.0 * tol,
+                err <= 10.0 * tol,
                 "{name}, tol {tol:e}, σ {sigma:?}: max error {err:e} exceeds 10 × tol"
             );
         }

@@ -124,8 +124,13 @@ struct Summary<'a> {
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     let loaded = args.input.load()?;
+    run_loaded(&args, &loaded)
+}
+
+/// [`run`] on a frame already loaded (the file named in `args.input` is not read again).
+pub fn run_loaded(args: &Args, loaded: &Loaded) -> anyhow::Result<()> {
     let rattlers = if args.exclude_rattlers {
-        match rattler_flags(&loaded)? {
+        match rattler_flags(loaded)? {
             Some(f) => Some(f),
             None => anyhow::bail!(
                 "--exclude-rattlers needs a per-atom rattler flags column in {} (e.g. the output of \
@@ -150,7 +155,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     } else {
         None
     };
-    crate::with_packing!(&loaded.packing, p => run_dim(&args, &loaded, p, rattlers.as_ref()))
+    crate::with_packing!(&loaded.packing, p => run_dim(args, loaded, p, rattlers.as_ref()))
 }
 
 fn run_dim<const D: usize>(
