@@ -49,8 +49,15 @@ fn settings(tol: f64, modes: usize, sigma: Option<f64>) -> StructureFactor {
 
 fn run_case<const D: usize>(name: &str, cell: &Cell<D>, s: &[Vector<D>], modes: usize) {
     for tol in [1e-3, 1e-6, 1e-9] {
-        for sigma in [None, Some(1.25), Some(2.0)] {
-            let (err, levels) = max_error(cell, s, &settings(tol, modes, sigma));
+        for sigma in [None, Some(1.25), Some(1.5), Some(2.0)] {
+            let sf = settings(tol, modes, sigma);
+            if sigma == Some(1.25) && tol < 1e-8 {
+                // beyond the widest kernel at this upsampling: refused, not approximated
+                let e = sf.compute_reduced(cell, s, None).unwrap_err().to_string();
+                assert!(e.contains("--sigma"), "{e}");
+                continue;
+            }
+            let (err, levels) = max_error(cell, s, &sf);
             eprintln!("{name} tol {tol:e} σ {sigma:?}: max error {err:.2e} ({:.2} tol), levels {levels:?}", err / tol);
             assert!(
                 levels.len() >= 3,

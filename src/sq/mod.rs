@@ -290,7 +290,7 @@ pub fn fft_size(x: usize) -> usize {
 /// 2δ in `S = |ρ|²/N`, and a maximum over 10⁴–10⁶ vectors sits a few standard deviations above
 /// the RMS error that the FINUFFT width rule targets, so the margin keeps the largest per-vector
 /// error of `S` near `ε · max(S, 1)`.
-pub const RHO_MARGIN: f64 = 10.0;
+pub const RHO_MARGIN: f64 = 20.0;
 
 /// Relative cost weights of the σ choice (per kernel term, and per grid node and log₂ size).
 const COST_SPREAD: f64 = 1.0;
@@ -334,6 +334,16 @@ impl StructureFactor {
             if self.method == Method::Nufft && s < 1.1 {
                 return Err(Error::Param(format!(
                     "--sigma {s}: the NUFFT kernel needs an upsampled grid, σ ≥ 1.1 (1.25–2 is fast)"
+                )));
+            }
+            let needed =
+                (RHO_MARGIN / self.tol).ln() / (std::f64::consts::PI * (1.0 - 1.0 / s).sqrt());
+            if self.method == Method::Nufft && needed > kernel::MAX_WIDTH as f64 {
+                return Err(Error::Param(format!(
+                    "--tol {} at --sigma {s} needs a kernel wider than {} nodes: raise --sigma \
+                     (2 reaches 1e-13) or leave it to be chosen",
+                    self.tol,
+                    kernel::MAX_WIDTH
                 )));
             }
         }
@@ -383,6 +393,12 @@ impl StructureFactor {
                         .map(|a| m0[a] as f64 / (2 * k[a] + 1) as f64)
                         .fold(f64::INFINITY, f64::min);
                     let (w, beta) = kernel::es_parameters(self.tol / RHO_MARGIN, sig);
+                    // a σ whose kernel would need more than the widest width cannot reach tol
+                    let needed = (RHO_MARGIN / self.tol).ln()
+                        / (std::f64::consts::PI * (1.0 - 1.0 / sig).sqrt());
+                    if needed > kernel::MAX_WIDTH as f64 && self.sigma.is_none() && s < 2.0 {
+                        continue;
+                    }
                     let m: [usize; D] = std::array::from_fn(|a| m0[a].max(fft_size(2 * w)));
                     let nodes: f64 = m.iter().map(|&v| v as f64).product();
                     // per point: the tensor-product spread and D Horner evaluations

@@ -93,6 +93,8 @@ struct Report {
     bins: usize,
     memory_estimate: String,
     wall_s: f64,
+    /// Process CPU time (user + system, all threads) of the computation.
+    cpu_s: Option<f64>,
     direct: Option<DirectComparison>,
 }
 
@@ -100,8 +102,21 @@ struct Report {
 struct DirectComparison {
     vectors: usize,
     direct_s: f64,
+    direct_cpu_s: Option<f64>,
     ratio: f64,
+    cpu_ratio: Option<f64>,
     max_error: f64,
+}
+
+/// CPU time of this process so far (user + system, all threads), from `/proc/self/stat`
+/// (Linux; clock ticks of 1/100 s). `None` elsewhere.
+fn cpu_seconds() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    // fields after the parenthesised command name; utime and stime are fields 14 and 15
+    let rest = &stat[stat.rfind(')')? + 2..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ticks: f64 = f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?;
+    Some(ticks / 100.0)
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -136,7 +151,9 @@ fn run_dim<const D: usize>(args: &Args) -> anyhow::Result<()> {
         cell.lengths()[0],
         human_bytes(plan.memory_bytes)
     );
+    let cpu0 = cpu_seconds();
     let res = sf.compute_reduced(&cell, &s, None)?;
+    let cpu_s = cpu0.zip(cpu_seconds()).map(|(a, b)| b - a);
     let mut report = Report {
         dim: D,
         n: s.len(),
@@ -166,6 +183,7 @@ fn run_dim<const D: usize>(args: &Args) -> anyhow::Result<()> {
         bins: res.bins.len(),
         memory_estimate: human_bytes(res.memory_estimate_bytes),
         wall_s: res.wall_seconds,
+        cpu_s,
         direct: None,
     };
     if args.compare_direct {
@@ -177,8 +195,10 @@ fn run_dim<const D: usize>(args: &Args) -> anyhow::Result<()> {
         eprintln!("bench sq: direct sum over the same {} vectors", ns.len());
         let pb = crate::progress::bar(s.len() as u64, "direct");
         let t = Instant::now();
+        let c0 = cpu_seconds();
         let rho = direct::rho(&s, None, &ns, Some(&pb));
         let direct_s = t.elapsed().as_secs_f64();
+        let direct_cpu_s = c0.zip(cpu_seconds()).map(|(a, b)| b - a);
         pb.finish_and_clear();
         let nn = s.len() as f64;
         let max_error = vecs
@@ -192,7 +212,9 @@ fn run_dim<const D: usize>(args: &Args) -> anyhow::Result<()> {
         report.direct = Some(DirectComparison {
             vectors: ns.len(),
             direct_s,
+            direct_cpu_s,
             ratio: direct_s / res.wall_seconds,
+            cpu_ratio: direct_cpu_s.zip(cpu_s).map(|(d, n)| d / n.max(0.01)),
             max_error,
         });
     }
@@ -200,7 +222,7 @@ fn run_dim<const D: usize>(args: &Args) -> anyhow::Result<()> {
         crate::app::print_json(&report)?;
     } else {
         println!(
-            "sq {}d N = {} L = {:.2} ({}): {} tol {:e}, q in [{:.4}, {}]: {:.3} s wall, {} vectors in {} bins, est. memory {}",
+            "sq {}d N = {} L = {:.2} ({}): {} tol {:e}, q in [{:.4}, {}]: {:.3} s wall{}, {} vectors in {} bins, est. memory {}",
             D,
             report.n,
             report.box_length,
@@ -210,6 +232,7 @@ fn run_dim<const D: usize>(args: &Args) -> anyhow::Result<()> {
             report.q_min,
             report.q_max,
             report.wall_s,
+            report.cpu_s.map(|c| format!(" ({c:.2} s CPU)")).unwrap_or_default(),
             report.vectors,
             report.bins,
             report.memory_estimate
@@ -219,8 +242,13 @@ fn run_dim<const D: usize>(args: &Args) -> anyhow::Result<()> {
         }
         if let Some(d) = &report.direct {
             println!(
-                "  direct on the same {} vectors: {:.3} s, {:.1}× slower; max |ΔS|/max(S,1) = {:.2e}",
-                d.vectors, d.direct_s, d.ratio, d.max_error
+                "  direct on the same {} vectors: {:.3} s wall{}, {:.1}× slower{}; max |ΔS|/max(S,1) = {:.2e}",
+                d.vectors,
+                d.direct_s,
+                d.direct_cpu_s.map(|c| format!(" ({c:.2} s CPU)")).unwrap_or_default(),
+                d.ratio,
+                d.cpu_ratio.map(|r| format!(" ({r:.1}× in CPU time)")).unwrap_or_default(),
+                d.max_error
             );
         }
     }
@@ -279,14 +307,24 @@ fn chart<const D: usize>(
         binning: Binning::Log { per_decade: 10.0 },
         ..StructureFactor::default()
     };
+    // each setting runs three times and keeps its fastest wall time (the box is shared)
+    let timed = |sf: StructureFactor| -> anyhow::Result<(f64, crate::sq::SqResult)> {
+        let mut best: Option<(f64, crate::sq::SqResult)> = None;
+        for _ in 0..3 {
+            let t = Instant::now();
+            let r = sf.compute_reduced(cell, s, None)?;
+            let w = t.elapsed().as_secs_f64();
+            if best.as_ref().map_or(true, |b| w < b.0) {
+                best = Some((w, r));
+            }
+        }
+        Ok(best.expect("three runs"))
+    };
     // the exact values: direct sum (its own error measured against per-term sin/cos sums)
-    let t = Instant::now();
-    let exact = StructureFactor {
+    let (direct_s, exact) = timed(StructureFactor {
         method: Method::Direct,
         ..base.clone()
-    }
-    .compute_reduced(cell, s, None)?;
-    let direct_s = t.elapsed().as_secs_f64();
+    })?;
     let ev = exact.vectors.as_ref().expect("kept");
     let truth: std::collections::HashMap<[i64; 3], f64> = ev.iter().map(|v| (v.n, v.s)).collect();
     let sample: Vec<[i64; D]> = ev
@@ -326,31 +364,29 @@ fn chart<const D: usize>(
     };
     for k in 2..=10 {
         let tol = 10f64.powi(-k);
-        let res = StructureFactor {
+        let (wall, res) = timed(StructureFactor {
             method: Method::Nufft,
             tol,
             ..base.clone()
-        }
-        .compute_reduced(cell, s, None)?;
+        })?;
         points.push(ChartPoint {
             method: "nufft".into(),
             setting: format!("tol 1e-{k}"),
-            wall_s: res.wall_seconds,
+            wall_s: wall,
             max_error: err_of(&res),
         });
     }
     for m in [Method::Cic, Method::Tsc] {
         for sigma in [1.0, 2.0] {
-            let res = StructureFactor {
+            let (wall, res) = timed(StructureFactor {
                 method: m,
                 sigma: Some(sigma),
                 ..base.clone()
-            }
-            .compute_reduced(cell, s, None)?;
+            })?;
             points.push(ChartPoint {
                 method: m.to_string(),
                 setting: format!("σ = {sigma}"),
-                wall_s: res.wall_seconds,
+                wall_s: wall,
                 max_error: err_of(&res),
             });
         }
@@ -363,7 +399,7 @@ fn chart<const D: usize>(
             ev.len(),
             args.qmax
         ),
-        "wall time (s)",
+        "wall time (s, fastest of 3)",
         "max over vectors |ΔS| / max(S, 1)",
     )
     .log_log();
@@ -440,7 +476,11 @@ fn export<const D: usize>(
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     let positions = s.iter().map(|p| cell.to_cartesian(p)).collect();
     let packing = Packing::new(cell.clone(), positions, diameters);
-    crate::lammps::dump::write_dump(&dir.join("config.dump"), &packing, 0, &[])?;
+    // two identical frames: dynasor's reader needs a second one to check the cell
+    crate::output::write_atomic(&dir.join("config.dump"), |w| {
+        crate::lammps::dump::write_frame(w, &packing, 0, &[])?;
+        crate::lammps::dump::write_frame(w, &packing, 1, &[])
+    })?;
     // freud bins k linearly on [0, qmax): ours on the same edges, NUFFT over the full sphere
     let bins = 20usize;
     let width = args.qmax / bins as f64;
