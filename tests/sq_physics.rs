@@ -210,31 +210,28 @@ fn fitted_exponent(res: &powerjam::sq::SqResult, lo: f64, hi: f64) -> (f64, usiz
     (-sxy / sxx, pts.len())
 }
 
+/// 100 chains of 10⁴ beads in a cube of side `l`: the exponent fitted over 0.3 ≤ q ≤ 1.
+fn chain_exponent<const D: usize>(l: f64, seed: u64) -> (f64, usize) {
+    let s = chains::<D>(100, 10_000, l, seed);
+    let cell = Cell::<D>::cube(l).unwrap();
+    let res = StructureFactor {
+        q_max: 1.2,
+        ..StructureFactor::default()
+    }
+    .compute_reduced(&cell, &s, None)
+    .unwrap();
+    fitted_exponent(&res, 0.3, 1.0)
+}
+
 #[test]
 fn random_walk_chains_recover_fractal_dimension_two() {
     // S(q) = coth(q²/(4d)·…) ≈ 4d/q² for 2π/R_g ≪ q ≪ 1: d_f = 2 in any dimension.
     // R_g = √(10⁴/6) ≈ 41, so the window 0.3 ≤ q ≤ 1 lies inside the fractal regime.
     for d in [2usize, 3] {
         let (df, bins) = if d == 2 {
-            let s = chains::<2>(100, 10_000, 1000.0, 31);
-            let cell = Cell::<2>::cube(1000.0).unwrap();
-            let res = StructureFactor {
-                q_max: 1.2,
-                ..StructureFactor::default()
-            }
-            .compute_reduced(&cell, &s, None)
-            .unwrap();
-            fitted_exponent(&res, 0.3, 1.0)
+            chain_exponent::<2>(1000.0, 31)
         } else {
-            let s = chains::<3>(100, 10_000, 250.0, 32);
-            let cell = Cell::<3>::cube(250.0).unwrap();
-            let res = StructureFactor {
-                q_max: 1.2,
-                ..StructureFactor::default()
-            }
-            .compute_reduced(&cell, &s, None)
-            .unwrap();
-            fitted_exponent(&res, 0.3, 1.0)
+            chain_exponent::<3>(250.0, 32)
         };
         eprintln!("{d}d chains: d_f = {df:.4} from {bins} bins");
         assert!(bins >= 5);

@@ -51,7 +51,7 @@ pub fn rho<const D: usize>(
             }
         })
         .collect();
-    order.sort_by(|x, y| x.1.cmp(&y.1));
+    order.sort_by_key(|x| x.1);
     let sorted: Vec<[i64; D]> = order.iter().map(|o| o.1).collect();
     let mut rows: Vec<(usize, usize)> = Vec::new();
     let mut start = 0;

@@ -645,7 +645,9 @@ impl StructureFactor {
             None => sub.for_each(|n, q| chosen.push((*n, q))),
             Some(mx) => {
                 let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(self.seed);
-                let mut res: std::collections::HashMap<i64, (u64, Vec<([i64; D], f64)>)> =
+                // per bin: vectors seen so far and the reservoir
+                type Reservoir<const D: usize> = (u64, Vec<([i64; D], f64)>);
+                let mut res: std::collections::HashMap<i64, Reservoir<D>> =
                     std::collections::HashMap::new();
                 sub.for_each(|n, q| {
                     let key = match &edges {
