@@ -54,7 +54,10 @@ fn run_deck(dir: &Path, dim: usize, extra: &str, ranks: usize) {
         .replace("${box}", boxs)
         .replace("${extra}", extra);
     let deck = if dim == 2 {
-        deck.replace("fix 1 all nve/sphere", "fix 1 all nve/sphere\nfix 2 all enforce2d")
+        deck.replace(
+            "fix 1 all nve/sphere",
+            "fix 1 all nve/sphere\nfix 2 all enforce2d",
+        )
     } else {
         deck
     };
@@ -104,7 +107,12 @@ fn every_coordinate_form_matches_lammps_unscaled_output() {
     let mut crossed = 0;
     for f in &custom {
         assert_eq!(f.units.as_deref(), Some("lj"));
-        assert!(close(f.time.unwrap(), f.timestep as f64 * 0.005, 1.0, 1e-12));
+        assert!(close(
+            f.time.unwrap(),
+            f.timestep as f64 * 0.005,
+            1.0,
+            1e-12
+        ));
         assert_eq!(f.bbox.style, BoxStyle::Triclinic);
         // the bounding box is undone to the cell LAMMPS was given, to its printed precision
         for (a, (lo, hi)) in [(-1.5, 4.5), (0.5, 5.5), (2.0, 7.0)].iter().enumerate() {
@@ -121,7 +129,12 @@ fn every_coordinate_form_matches_lammps_unscaled_output() {
         // scaled → real with tilt and the origin
         for i in 0..f.len() {
             let r = f.bbox.scaled_to_cartesian([xs[i], ys[i], zs[i]]);
-            assert!(close(r[0], x[i], scale, 1e-12), "xs row {i}: {} vs {}", r[0], x[i]);
+            assert!(
+                close(r[0], x[i], scale, 1e-12),
+                "xs row {i}: {} vs {}",
+                r[0],
+                x[i]
+            );
             let (y, z) = (f.float("y").unwrap()[i], f.float("z").unwrap()[i]);
             assert!(close(r[1], y, scale, 1e-12) && close(r[2], z, scale, 1e-12));
         }
@@ -149,13 +162,19 @@ fn every_coordinate_form_matches_lammps_unscaled_output() {
             }
         }
     }
-    assert!(crossed > 5, "the run should carry atoms across the boundaries");
+    assert!(
+        crossed > 5,
+        "the run should carry atoms across the boundaries"
+    );
 
     // dump atom: scaled coordinates and image flags, no diameters
     let atom = all(&dir.path().join("atom.dump"));
     assert_eq!(atom.len(), 5);
     for (fa, fc) in atom.iter().zip(&custom) {
-        assert_eq!(fa.names(), ["id", "type", "xs", "ys", "zs", "ix", "iy", "iz"]);
+        assert_eq!(
+            fa.names(),
+            ["id", "type", "xs", "ys", "zs", "ix", "iy", "iz"]
+        );
         assert_eq!(fa.coordinates().unwrap().source, CoordinateSource::Scaled);
         for (a, b) in unwrapped(fa).iter().zip(&unwrapped(fc)) {
             for k in 0..3 {
@@ -170,7 +189,12 @@ fn every_coordinate_form_matches_lammps_unscaled_output() {
     for (fs, fc) in short.iter().zip(&custom) {
         let (a, b) = (fs.float("x").unwrap(), fc.float("x").unwrap());
         for i in 0..a.len() {
-            assert!((a[i] - b[i]).abs() <= 5e-6 * b[i].abs().max(1e-3), "{} {}", a[i], b[i]);
+            assert!(
+                (a[i] - b[i]).abs() <= 5e-6 * b[i].abs().max(1e-3),
+                "{} {}",
+                a[i],
+                b[i]
+            );
         }
     }
 
@@ -181,10 +205,15 @@ fn every_coordinate_form_matches_lammps_unscaled_output() {
         assert_eq!(g.ids(), c.ids());
         assert_eq!(g.int("iz"), c.int("iz"));
         let fp = g.to_packing(None).unwrap();
-        let AnyPacking::Three(p) = fp.packing else { panic!("3d") };
+        let AnyPacking::Three(p) = fp.packing else {
+            panic!("3d")
+        };
         assert_eq!(p.images.as_ref().unwrap().len(), 60);
     }
-    assert_eq!(dump::count_frames(&dir.path().join("custom.dump.gz")).unwrap(), 5);
+    assert_eq!(
+        dump::count_frames(&dir.path().join("custom.dump.gz")).unwrap(),
+        5
+    );
 
     // the series.* set, ordered by timestep (100 sorts after 0, before 200)
     let series_path = dir.path().join("series.*");
@@ -195,8 +224,13 @@ fn every_coordinate_form_matches_lammps_unscaled_output() {
     );
     let last = dump::read_packing(&series_path, None, None).unwrap();
     assert_eq!(last.timestep, 200);
-    let AnyPacking::Three(p) = last.packing else { panic!() };
-    assert!(p.diameters.iter().all(|&d| d == 1.0 || d == 1.4), "radius → diameter");
+    let AnyPacking::Three(p) = last.packing else {
+        panic!()
+    };
+    assert!(
+        p.diameters.iter().all(|&d| d == 1.0 || d == 1.4),
+        "radius → diameter"
+    );
 
     // the data file LAMMPS wrote at step 200 is the last frame, unwrapped
     let AnyPacking::Three(d) = data::read_data(&dir.path().join("out.data"), None).unwrap() else {
@@ -207,7 +241,9 @@ fn every_coordinate_form_matches_lammps_unscaled_output() {
     let truth = unwrapped(&custom[4]);
     for (i, (id, u)) in truth.iter().enumerate() {
         assert_eq!(dl.ids[i], *id as u64);
-        let r = dl.cell.unwrap(&dl.positions[i], &dl.images.as_ref().unwrap()[i]);
+        let r = dl
+            .cell
+            .unwrap(&dl.positions[i], &dl.images.as_ref().unwrap()[i]);
         for k in 0..3 {
             assert!(close(r[k], u[k], scale, 1e-12), "data id {id}");
         }
@@ -220,35 +256,53 @@ fn our_files_read_back_exactly_and_lammps_reads_them() {
     let dir = tempfile::tempdir().unwrap();
     run_deck(dir.path(), 3, "", 1);
     let fp = dump::read_packing(&dir.path().join("custom.dump"), None, None).unwrap();
-    let AnyPacking::Three(p) = fp.packing else { panic!() };
-    let extra: Vec<(&str, &[f64])> = fp.extra.iter().map(|(n, v)| (n.as_str(), v.as_slice())).collect();
+    let AnyPacking::Three(p) = fp.packing else {
+        panic!()
+    };
+    let extra: Vec<(&str, &[f64])> = fp
+        .extra
+        .iter()
+        .map(|(n, v)| (n.as_str(), v.as_slice()))
+        .collect();
     let names: Vec<&str> = extra.iter().map(|e| e.0).collect();
     assert_eq!(names, Vec::<&str>::new(), "every custom column is modelled");
     // dump → dump and data → data are bit for bit
     let out = dir.path().join("ours.dump");
     dump::write_dump(&out, &p, fp.timestep, &[]).unwrap();
-    let AnyPacking::Three(q) = dump::read_packing(&out, None, None).unwrap().packing else { panic!() };
+    let AnyPacking::Three(q) = dump::read_packing(&out, None, None).unwrap().packing else {
+        panic!()
+    };
     assert_eq!(q, p);
     let outd = dir.path().join("ours.data");
     data::write_data(&outd, &p, "round trip").unwrap();
-    let AnyPacking::Three(r) = data::read_data(&outd, None).unwrap() else { panic!() };
+    let AnyPacking::Three(r) = data::read_data(&outd, None).unwrap() else {
+        panic!()
+    };
     assert_eq!(r.cell, p.cell);
     assert_eq!(r.ids, p.ids);
     assert_eq!(r.velocities, p.velocities);
     // LAMMPS reads our data file and writes the same atoms back
     let deck = "units lj\natom_style sphere\nboundary p p p\nread_data ours.data\n\
                 write_dump all custom back.dump id type diameter x y z ix iy iz vx vy vz modify format float %.16g\n";
-    lmp(Target::Lammps2021).run(deck, dir.path(), &[], 1).unwrap();
+    lmp(Target::Lammps2021)
+        .run(deck, dir.path(), &[], 1)
+        .unwrap();
     let back = all(&dir.path().join("back.dump"));
-    let AnyPacking::Three(b) = back[0].to_packing(None).unwrap().packing else { panic!() };
+    let AnyPacking::Three(b) = back[0].to_packing(None).unwrap().packing else {
+        panic!()
+    };
     let mut b = b;
     b.sort_by_id();
     let mut pp = p.clone();
     pp.sort_by_id();
     assert_eq!(b.cell, pp.cell);
     for i in 0..pp.len() {
-        let u1 = b.cell.unwrap(&b.positions[i], &b.images.as_ref().unwrap()[i]);
-        let u0 = pp.cell.unwrap(&pp.positions[i], &pp.images.as_ref().unwrap()[i]);
+        let u1 = b
+            .cell
+            .unwrap(&b.positions[i], &b.images.as_ref().unwrap()[i]);
+        let u0 = pp
+            .cell
+            .unwrap(&pp.positions[i], &pp.images.as_ref().unwrap()[i]);
         assert!((u1 - u0).norm() < 1e-12 * 8.0, "id {}", pp.ids[i]);
         assert_eq!(b.diameters[i], pp.diameters[i]);
     }
@@ -264,7 +318,9 @@ fn two_d_runs_give_two_d_packings() {
         assert_eq!(f[4].detect_dimension(), 2, "{name}");
     }
     let fp = dump::read_packing(&dir.path().join("custom.dump"), None, None).unwrap();
-    let AnyPacking::Two(p) = fp.packing else { panic!("2d not recognised") };
+    let AnyPacking::Two(p) = fp.packing else {
+        panic!("2d not recognised")
+    };
     assert_eq!(p.cell.tilts(), vec![1.2]);
     assert_eq!(p.len(), 60);
     let AnyPacking::Two(d) = data::read_data(&dir.path().join("out.data"), None).unwrap() else {
@@ -288,7 +344,12 @@ fn per_processor_files_join_into_one_frame() {
         .unwrap()
         .flatten()
         .map(|e| e.path())
-        .filter(|p| p.file_name().unwrap().to_string_lossy().starts_with("proc."))
+        .filter(|p| {
+            p.file_name()
+                .unwrap()
+                .to_string_lossy()
+                .starts_with("proc.")
+        })
         .collect();
     assert_eq!(parts.len(), 6, "3 snapshots × 2 processors: {parts:?}");
     let joined = all(&dir.path().join("proc.*.%"));
@@ -325,6 +386,8 @@ dump_modify 1 triclinic/general yes format float %.16g
 dump 2 all custom 40 res.dump id type diameter x y z xu yu zu ix iy iz vx vy vz fx fy fz
 dump_modify 2 format float %.16g
 run 80
+write_data gen.data triclinic/general
+write_data res.data
 ";
     lmp.run(deck, dir.path(), &[], 1).unwrap();
     let gen = all(&dir.path().join("gen.dump"));
@@ -333,7 +396,10 @@ run 80
     for (g, r) in gen.iter().zip(&res) {
         assert_eq!(g.bbox.style, BoxStyle::General);
         let o = g.bbox.general.as_ref().unwrap().origin;
-        assert!(o.iter().any(|&v| v != 0.0), "origin {o:?} should be off zero");
+        assert!(
+            o.iter().any(|&v| v != 0.0),
+            "origin {o:?} should be off zero"
+        );
         for a in 0..3 {
             assert!(close(g.bbox.lo[a], r.bbox.lo[a], 4.0, 1e-12));
             assert!(close(g.bbox.hi[a], r.bbox.hi[a], 4.0, 1e-12));
@@ -343,13 +409,19 @@ run 80
             let (a, b) = (g.float(name).unwrap(), r.float(name).unwrap());
             let scale = b.iter().fold(4.0f64, |m, v| m.max(v.abs()));
             for i in 0..a.len() {
-                assert!(close(a[i], b[i], scale, 1e-12), "{name} row {i}: {} vs {}", a[i], b[i]);
+                assert!(
+                    close(a[i], b[i], scale, 1e-12),
+                    "{name} row {i}: {} vs {}",
+                    a[i],
+                    b[i]
+                );
             }
         }
         assert_eq!(g.int("ix"), r.int("ix"));
-        let (AnyPacking::Three(pg), AnyPacking::Three(pr)) =
-            (g.to_packing(None).unwrap().packing, r.to_packing(None).unwrap().packing)
-        else {
+        let (AnyPacking::Three(pg), AnyPacking::Three(pr)) = (
+            g.to_packing(None).unwrap().packing,
+            r.to_packing(None).unwrap().packing,
+        ) else {
             panic!("3d")
         };
         assert_eq!(pg.images, pr.images);
@@ -358,6 +430,27 @@ run 80
         }
         // fx fy fz are extra columns, rotated like every vector
         let fx = g.to_packing(None).unwrap().extra;
-        assert_eq!(fx.iter().map(|e| e.0.as_str()).collect::<Vec<_>>(), ["fx", "fy", "fz"]);
+        assert_eq!(
+            fx.iter().map(|e| e.0.as_str()).collect::<Vec<_>>(),
+            ["fx", "fy", "fz"]
+        );
+    }
+    // data files: the general-triclinic one is rotated onto the restricted one
+    let AnyPacking::Three(dg) = data::read_data(&dir.path().join("gen.data"), None).unwrap() else {
+        panic!()
+    };
+    let AnyPacking::Three(dr) = data::read_data(&dir.path().join("res.data"), None).unwrap() else {
+        panic!()
+    };
+    assert!((dg.cell.h() - dr.cell.h()).norm() < 1e-12 * 4.0);
+    assert!((dg.cell.lo() - dr.cell.lo()).norm() < 1e-12 * 4.0);
+    assert_eq!(dg.images, dr.images);
+    for i in 0..dg.len() {
+        assert!((dg.positions[i] - dr.positions[i]).norm() < 1e-12 * 4.0);
+        let (vg, vr) = (
+            &dg.velocities.as_ref().unwrap()[i],
+            &dr.velocities.as_ref().unwrap()[i],
+        );
+        assert!((vg - vr).norm() < 1e-12 * (1.0 + vr.norm()));
     }
 }

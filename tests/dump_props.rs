@@ -27,9 +27,16 @@ fn cell3() -> impl Strategy<Value = Cell<3>> {
 
 fn header(b: &DumpBox, n: usize, cols: &str) -> String {
     let (lb, hb) = b.bounding();
-    let mut s = format!("ITEM: TIMESTEP\n7\nITEM: NUMBER OF ATOMS\n{n}\nITEM: BOX BOUNDS xy xz yz pp pp pp\n");
+    let mut s = format!(
+        "ITEM: TIMESTEP\n7\nITEM: NUMBER OF ATOMS\n{n}\nITEM: BOX BOUNDS xy xz yz pp pp pp\n"
+    );
     for a in 0..3 {
-        s.push_str(&format!("{} {} {}\n", fmt_f64(lb[a]), fmt_f64(hb[a]), fmt_f64(b.tilt[a])));
+        s.push_str(&format!(
+            "{} {} {}\n",
+            fmt_f64(lb[a]),
+            fmt_f64(hb[a]),
+            fmt_f64(b.tilt[a])
+        ));
     }
     s.push_str(&format!("ITEM: ATOMS {cols}\n"));
     s

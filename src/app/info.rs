@@ -51,7 +51,11 @@ impl BoxInfo {
                 [h[(1, 0)], h[(1, 1)], h[(1, 2)]],
                 [h[(2, 0)], h[(2, 1)], h[(2, 2)]],
             ],
-            volume: if dim == 2 { l[0] * l[1] } else { l[0] * l[1] * l[2] },
+            volume: if dim == 2 {
+                l[0] * l[1]
+            } else {
+                l[0] * l[1] * l[2]
+            },
             tilts_within_half: b.tilt[0].abs() <= 0.5 * l[0]
                 && b.tilt[1].abs() <= 0.5 * l[0]
                 && b.tilt[2].abs() <= 0.5 * l[1],
@@ -222,7 +226,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         if args.json {
             return crate::app::print_json(&info);
         }
-        println!("{}: LAMMPS data file (atom_style sphere), {dimension}d", info.file);
+        println!(
+            "{}: LAMMPS data file (atom_style sphere), {dimension}d",
+            info.file
+        );
         println!(
             "atoms: {atoms}, types: {types}, velocities: {}, image flags: {}",
             if vel { "yes" } else { "no" },

@@ -54,13 +54,28 @@ struct RawData {
 /// Reads a data file. `dim` forces 2 or 3; `None` recognises 2d from the z extent ±0.5, zero
 /// z tilts and all z = 0.
 pub fn read_data(path: &Path, dim: Option<usize>) -> Result<AnyPacking> {
-    let text = fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let text = read_text(path)?;
     parse_data(path, &text, dim)
+}
+
+/// The file as text; bytes that are not UTF-8 are an error naming their line.
+fn read_text(path: &Path) -> Result<String> {
+    let bytes = fs::read(path).map_err(|e| Error::io(path, e))?;
+    String::from_utf8(bytes).map_err(|e| {
+        let at = e.utf8_error().valid_up_to();
+        let line = e.as_bytes()[..at].iter().filter(|&&b| b == b'\n').count() as u64 + 1;
+        Error::parse(
+            path,
+            line,
+            "bytes that are not text (UTF-8): expected a LAMMPS data file; a binary restart \
+             file must be converted with `write_data` first",
+        )
+    })
 }
 
 /// Reads a data file known to be `D`-dimensional.
 pub fn read_data_dim<const D: usize>(path: &Path) -> Result<Packing<D>> {
-    let text = fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let text = read_text(path)?;
     let raw = parse_raw(path, &text)?;
     into_packing::<D>(path, raw)
 }
@@ -200,6 +215,7 @@ fn int<T: std::str::FromStr>(lines: &Lines, line: u64, tok: &str, what: &str) ->
 }
 
 const SECTIONS: &[&str] = &[
+    "Atom Type Labels",
     "Atoms",
     "Velocities",
     "Masses",
@@ -229,6 +245,9 @@ fn parse_raw(path: &Path, text: &str) -> Result<RawData> {
     }
     let (mut natoms, mut ntypes) = (None::<usize>, 1usize);
     let (mut lo, mut hi, mut tilt) = ([f64::NAN; 3], [f64::NAN; 3], [0.0f64; 3]);
+    let mut general: [Option<[f64; 3]>; 3] = [None; 3];
+    let mut origin: Option<[f64; 3]> = None;
+    let mut general_line = 0;
     // header
     let mut section: Option<(u64, String, String)> = None;
     while let Some((n, raw_line)) = lines.it.next().map(|(i, l)| (i as u64 + 1, l)) {
@@ -267,12 +286,25 @@ fn parse_raw(path: &Path, text: &str) -> Result<RawData> {
                     num(&lines, n, c, "yz")?,
                 ];
             }
-            [.., "avec"] | [.., "bvec"] | [.., "cvec"] | [.., "abc", "origin"] => {
-                return Err(lines.err(
-                    n,
-                    "general triclinic data files (avec/bvec/cvec) are not supported; \
-                     write the data file from a restricted-triclinic run",
-                ))
+            [a, b, c, v @ ("avec" | "bvec" | "cvec")] => {
+                let k = ["avec", "bvec", "cvec"]
+                    .iter()
+                    .position(|x| x == v)
+                    .unwrap();
+                general[k] = Some([
+                    num(&lines, n, a, v)?,
+                    num(&lines, n, b, v)?,
+                    num(&lines, n, c, v)?,
+                ]);
+                general_line = n;
+            }
+            [a, b, c, "abc", "origin"] => {
+                origin = Some([
+                    num(&lines, n, a, "origin")?,
+                    num(&lines, n, b, "origin")?,
+                    num(&lines, n, c, "origin")?,
+                ]);
+                general_line = n;
             }
             [_, "bonds"]
             | [_, "angles"]
@@ -292,6 +324,24 @@ fn parse_raw(path: &Path, text: &str) -> Result<RawData> {
     }
     let natoms =
         natoms.ok_or_else(|| Error::parse(path, 0, "missing the 'N atoms' header line"))?;
+    // general triclinic (LAMMPS ≥ 2024 `write_data … triclinic/general`): rotated onto the
+    // restricted cell exactly as a general-triclinic dump is
+    let mut rotation = None;
+    if general.iter().any(|g| g.is_some()) || origin.is_some() {
+        let (Some(a), Some(b), Some(c)) = (general[0], general[1], general[2]) else {
+            return Err(lines.err(
+                general_line,
+                "a general triclinic header needs all of avec, bvec, cvec and abc origin",
+            ));
+        };
+        let o = origin.unwrap_or([0.0; 3]);
+        let g = crate::lammps::dump::DumpBox::from_general(a, b, c, o, vec![])
+            .map_err(|e| lines.err(general_line, e.to_string()))?;
+        lo = g.lo;
+        hi = g.hi;
+        tilt = g.tilt;
+        rotation = Some(g);
+    }
     for (a, name) in ["x", "y", "z"].iter().enumerate() {
         if lo[a].is_nan() {
             return Err(Error::parse(
@@ -311,16 +361,18 @@ fn parse_raw(path: &Path, text: &str) -> Result<RawData> {
             ));
         }
     }
+    // a corrupt count must not reserve more rows than the text can hold
+    let cap = natoms.min(text.len() / 8 + 1);
     let mut raw = RawData {
         lo,
         hi,
         tilt,
         atom_types: ntypes,
-        ids: Vec::with_capacity(natoms),
-        types: Vec::with_capacity(natoms),
-        diameters: Vec::with_capacity(natoms),
-        densities: Vec::with_capacity(natoms),
-        positions: Vec::with_capacity(natoms),
+        ids: Vec::with_capacity(cap),
+        types: Vec::with_capacity(cap),
+        diameters: Vec::with_capacity(cap),
+        densities: Vec::with_capacity(cap),
+        positions: Vec::with_capacity(cap),
         images: None,
         velocities: None,
     };
@@ -329,8 +381,11 @@ fn parse_raw(path: &Path, text: &str) -> Result<RawData> {
     while let Some((n, name, style)) = section.take() {
         let count = match name.as_str() {
             "Atoms" | "Velocities" => natoms,
-            "Masses" | "Pair Coeffs" => ntypes,
-            "PairIJ Coeffs" => ntypes * (ntypes + 1) / 2,
+            "Masses" | "Pair Coeffs" | "Atom Type Labels" => ntypes,
+            "PairIJ Coeffs" => ntypes
+                .checked_mul(ntypes.saturating_add(1))
+                .map(|x| x / 2)
+                .ok_or_else(|| lines.err(n, format!("{ntypes} atom types is not a count")))?,
             other => {
                 return Err(lines.err(
                     n,
@@ -338,7 +393,7 @@ fn parse_raw(path: &Path, text: &str) -> Result<RawData> {
                 ));
             }
         };
-        let mut rows = Vec::with_capacity(count);
+        let mut rows = Vec::with_capacity(count.min(text.len() / 2 + 1));
         for k in 0..count {
             match lines.next_content() {
                 Some((m, l)) if SECTIONS.iter().any(|s| l.starts_with(s)) => {
@@ -369,7 +424,7 @@ fn parse_raw(path: &Path, text: &str) -> Result<RawData> {
                 parse_atoms(&lines, &rows, &mut raw)?;
             }
             "Velocities" => {
-                let mut m = std::collections::HashMap::with_capacity(count);
+                let mut m = std::collections::HashMap::with_capacity(rows.len());
                 for &(ln, l) in &rows {
                     let t: Vec<&str> = l.split_whitespace().collect();
                     if t.len() != 7 {
@@ -418,6 +473,16 @@ fn parse_raw(path: &Path, text: &str) -> Result<RawData> {
     if !have_atoms {
         return Err(Error::parse(path, 0, "no Atoms section"));
     }
+    if let Some(g) = rotation {
+        for p in &mut raw.positions {
+            *p = g.rotate_point(*p);
+        }
+        if let Some(m) = vel_by_id.as_mut() {
+            for v in m.values_mut() {
+                *v = g.rotate_vector(*v);
+            }
+        }
+    }
     if let Some(m) = vel_by_id {
         let mut v = Vec::with_capacity(natoms);
         for id in &raw.ids {
@@ -437,6 +502,8 @@ fn parse_raw(path: &Path, text: &str) -> Result<RawData> {
 fn parse_atoms(lines: &Lines, rows: &[(u64, &str)], raw: &mut RawData) -> Result<()> {
     let mut images = Vec::new();
     let mut with_images = None;
+    let mut seen: std::collections::HashMap<u64, u64> =
+        std::collections::HashMap::with_capacity(rows.len());
     for &(ln, l) in rows {
         let t: Vec<&str> = l.split_whitespace().collect();
         let img = match t.len() {
@@ -455,7 +522,14 @@ fn parse_atoms(lines: &Lines, rows: &[(u64, &str)], raw: &mut RawData) -> Result
         if *with_images.get_or_insert(img) != img {
             return Err(lines.err(ln, "some Atoms lines have image flags and some do not"));
         }
-        raw.ids.push(int(lines, ln, t[0], "atom id")?);
+        let id: u64 = int(lines, ln, t[0], "atom id")?;
+        if let Some(first) = seen.insert(id, ln) {
+            return Err(lines.err(
+                ln,
+                format!("atom id {id} appears twice in Atoms (also at line {first}); ids must be unique"),
+            ));
+        }
+        raw.ids.push(id);
         raw.types.push(int(lines, ln, t[1], "atom type")?);
         let d = num(lines, ln, t[2], "diameter")?;
         if d <= 0.0 {
@@ -663,5 +737,47 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains(&format!("bad.data:{}:", k + 1)), "{e}");
+    }
+}
+
+#[cfg(test)]
+mod hardening_tests {
+    use super::*;
+
+    const GOOD: &str = "title\n\n2 atoms\n1 atom types\n\n0 1 xlo xhi\n0 1 ylo yhi\n0 1 zlo zhi\n\nAtoms # sphere\n\n1 1 1 1 0.5 0.5 0.5\n2 1 1 1 0.1 0.1 0.1\n";
+
+    #[test]
+    fn duplicate_ids_name_both_lines() {
+        let e = parse_data(
+            Path::new("d.data"),
+            &GOOD.replace("2 1 1 1 0.1", "1 1 1 1 0.1"),
+            None,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.starts_with("d.data:13: atom id 1 appears twice in Atoms (also at line 12)"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn absurd_counts_are_errors_not_allocations() {
+        for (a, b) in [
+            ("2 atoms", "18446744073709551615 atoms"),
+            ("1 atom types", "18446744073709551615 atom types"),
+        ] {
+            let text = GOOD.replace(a, b) + "\nPairIJ Coeffs\n\n1 1\n";
+            assert!(parse_data(Path::new("d.data"), &text, None).is_err());
+        }
+    }
+
+    #[test]
+    fn non_text_is_named() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("bin.data");
+        std::fs::write(&p, b"title\n\n\xff\xfe 2 atoms\n").unwrap();
+        let e = read_data(&p, None).unwrap_err().to_string();
+        assert!(e.contains("bin.data:3:") && e.contains("not text"), "{e}");
     }
 }
