@@ -132,7 +132,7 @@ fn into_packing<const D: usize>(path: &Path, raw: RawData) -> Result<Packing<D>>
         raw.tilt.to_vec()
     };
     let cell = Cell::<D>::new(lo, len, &tilts).map_err(geo)?;
-    let positions = raw
+    let positions: Vec<Vector<D>> = raw
         .positions
         .iter()
         .map(|p| Vector::<D>::from_fn(|a, _| p[a]))
@@ -142,7 +142,7 @@ fn into_packing<const D: usize>(path: &Path, raw: RawData) -> Result<Packing<D>>
             .map(|p| Vector::<D>::from_fn(|a, _| p[a]))
             .collect()
     });
-    let images = raw.images.map(|v| {
+    let images: Option<Vec<[i32; D]>> = raw.images.map(|v| {
         v.iter()
             .map(|im| {
                 let mut o = [0i32; D];
@@ -152,6 +152,8 @@ fn into_packing<const D: usize>(path: &Path, raw: RawData) -> Result<Packing<D>>
             .collect()
     });
     let _ = raw.atom_types;
+    check_reach(&cell, &positions, images.as_deref(), &raw.ids)
+        .map_err(|m| Error::parse(path, 0, m))?;
     let p = Packing {
         cell,
         ids: raw.ids,
@@ -165,6 +167,34 @@ fn into_packing<const D: usize>(path: &Path, raw: RawData) -> Result<Packing<D>>
     p.validate()
         .map_err(|e| Error::parse(path, 0, e.to_string()))?;
     Ok(p)
+}
+
+/// Refuses positions so far outside the cell (or image flags so large) that wrapping them
+/// would overflow LAMMPS's integer image flags: such a file cannot be written back.
+pub(crate) fn check_reach<const D: usize>(
+    cell: &Cell<D>,
+    positions: &[Vector<D>],
+    images: Option<&[[i32; D]]>,
+    ids: &[u64],
+) -> std::result::Result<(), String> {
+    const REACH: f64 = (1u64 << 30) as f64;
+    for (i, r) in positions.iter().enumerate() {
+        let s = cell.to_reduced(r);
+        let im = images.map_or([0; D], |v| v[i]);
+        for a in 0..D {
+            if !(s[a].abs() < REACH) || im[a].unsigned_abs() >= 1 << 30 {
+                return Err(format!(
+                    "atom id {} lies {:e} box lengths from the cell along {} (image {}): more \
+                     than 2^30, which image flags cannot hold",
+                    ids[i],
+                    s[a],
+                    ["x", "y", "z"][a],
+                    im[a]
+                ));
+            }
+        }
+    }
+    Ok(())
 }
 
 struct Lines<'a> {

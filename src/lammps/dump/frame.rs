@@ -628,12 +628,12 @@ impl Frame {
             }
             _ => None,
         };
-        let positions = coords
+        let positions: Vec<Vector<D>> = coords
             .positions
             .iter()
             .map(|p| Vector::<D>::from_fn(|a, _| p[a]))
             .collect();
-        let images = coords.images.map(|v| {
+        let images: Option<Vec<[i32; D]>> = coords.images.map(|v| {
             v.iter()
                 .map(|im| {
                     let mut o = [0i32; D];
@@ -642,6 +642,10 @@ impl Frame {
                 })
                 .collect()
         });
+        if let Err(m) = crate::lammps::data::check_reach(&cell, &positions, images.as_deref(), &ids)
+        {
+            return Err(self.err_header(m));
+        }
         let packing = Packing {
             cell,
             ids,

@@ -421,8 +421,8 @@ fn read_header(s: &mut Stream, carried_units: Option<String>) -> Result<Option<H
                     &s.path,
                     line_no,
                     format!(
-                        "unknown section ITEM: {}{hint}; expected {}",
-                        text(other.as_bytes()),
+                        "unknown section {:?}{hint}; expected {}",
+                        format!("ITEM: {}", text(other.as_bytes())),
                         expected_next(&seen)
                     ),
                 ));

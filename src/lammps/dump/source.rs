@@ -87,7 +87,7 @@ fn stream_from(
         path,
         gz,
         size: if gz { None } else { size },
-        chunks: Chunks::new(src),
+        chunks: Chunks::new(src).with_size_hint(if gz { None } else { size }),
     })
 }
 
@@ -195,6 +195,9 @@ pub(crate) struct Chunks {
     pub(crate) line: u64,
     /// Bytes consumed before `buf[0]`.
     pub(crate) consumed: u64,
+    /// Bytes asked of the source per read (smaller for small inputs, so that a short file
+    /// does not cost a big zeroed buffer).
+    block: usize,
 }
 
 impl Chunks {
@@ -207,7 +210,16 @@ impl Chunks {
             eof: false,
             line: 1,
             consumed: 0,
+            block: BLOCK,
         }
+    }
+
+    /// Reads in blocks no bigger than a source of `size` bytes needs.
+    pub(crate) fn with_size_hint(mut self, size: Option<u64>) -> Self {
+        if let Some(s) = size {
+            self.block = (s as usize + 1).clamp(4096, BLOCK);
+        }
+        self
     }
 
     /// Total bytes of the stream handed out so far.
@@ -227,7 +239,7 @@ impl Chunks {
             self.end -= self.start;
             self.start = 0;
         }
-        let want = self.end + BLOCK;
+        let want = self.end + self.block;
         if self.buf.len() < want {
             self.buf.resize(want, 0);
         }
