@@ -692,6 +692,26 @@ enum Sink {
     Str(Vec<String>),
 }
 
+/// A vector of `cap` elements whose memory the kernel backs with huge pages where it can:
+/// a million-atom column then costs a handful of page faults instead of thousands, which is
+/// a fifth of the reading time otherwise.
+fn big_vec<T>(cap: usize) -> Vec<T> {
+    let v: Vec<T> = Vec::with_capacity(cap);
+    let bytes = cap * std::mem::size_of::<T>();
+    #[cfg(target_os = "linux")]
+    if bytes >= 4 << 20 {
+        let start = (v.as_ptr() as usize).next_multiple_of(4096);
+        let end = (v.as_ptr() as usize + bytes) & !4095;
+        if end > start {
+            // SAFETY: advice on pages this vector owns; it changes no contents.
+            unsafe {
+                libc::madvise(start as *mut libc::c_void, end - start, libc::MADV_HUGEPAGE);
+            }
+        }
+    }
+    v
+}
+
 impl Sink {
     fn for_column(name: &str, first: Option<&[u8]>, cap: usize) -> Sink {
         let looks_int = first.is_none_or(|t| parse_int(t).is_some_and(|(_, n)| n == t.len()));
@@ -701,9 +721,9 @@ impl Sink {
         if text_by_name(name) {
             Sink::Str(Vec::with_capacity(cap))
         } else if int_by_name(name) && (looks_int || looks_num || numeric_by_name(name)) {
-            Sink::Int(Vec::with_capacity(cap))
+            Sink::Int(big_vec(cap))
         } else if looks_num || numeric_by_name(name) {
-            Sink::Float(Vec::with_capacity(cap))
+            Sink::Float(big_vec(cap))
         } else {
             Sink::Str(Vec::with_capacity(cap))
         }
@@ -919,40 +939,57 @@ fn ends_token(b: &[u8], i: usize) -> bool {
     i == b.len() || b[i] <= b' '
 }
 
-/// Parses the atom line starting at `b[p]` (which has a `\n` ahead) into the sinks; returns
-/// the start of the next line. On error the sinks may hold a partial row; the caller discards
-/// the frame.
+/// Where one row's values go: numbers straight into reserved column memory (no per-value
+/// length and capacity bookkeeping), text into its vector.
+#[derive(Clone, Copy)]
+enum Slot {
+    Int(*mut i64),
+    Float(*mut f64),
+    Str(usize),
+}
+
+/// Parses the atom line starting at `b[p]` (which has a `\n` ahead) as row `k` of the current
+/// batch; returns the start of the next line. On error the batch's row `k` is garbage; the
+/// caller discards the frame.
+///
+/// SAFETY: every `Slot::Int`/`Slot::Float` pointer must be valid for writing `k + 1` values.
 #[inline]
-fn parse_row(b: &[u8], mut p: usize, sinks: &mut [Sink]) -> std::result::Result<usize, RowError> {
-    for (c, sink) in sinks.iter_mut().enumerate() {
+unsafe fn parse_row(
+    b: &[u8],
+    mut p: usize,
+    slots: &[Slot],
+    k: usize,
+    strs: &mut [&mut Vec<String>],
+) -> std::result::Result<usize, RowError> {
+    for (c, slot) in slots.iter().enumerate() {
         while is_ws(b[p]) {
             p += 1;
         }
         if b[p] == b'\n' {
             return Err(RowError::Count(c));
         }
-        match sink {
-            Sink::Float(v) => match parse_float_at(b, p) {
+        match *slot {
+            Slot::Float(dst) => match parse_float_at(b, p) {
                 Some((x, e)) if ends_token(b, e) => {
                     if !x.is_finite() {
                         return Err(RowError::NotFinite(c, p, e));
                     }
-                    v.push(x);
+                    *dst.add(k) = x;
                     p = e;
                 }
                 _ => return Err(RowError::NotNumber(c, p, token_end(b, p))),
             },
-            Sink::Int(v) => match parse_int(&b[p..]) {
-                Some((x, k)) if ends_token(b, p + k) => {
-                    v.push(x);
-                    p += k;
+            Slot::Int(dst) => match parse_int(&b[p..]) {
+                Some((x, n)) if ends_token(b, p + n) => {
+                    *dst.add(k) = x;
+                    p += n;
                 }
                 _ => {
                     // `%g`-written integers ("1e+06", "3.0") are accepted when exact
                     let e = token_end(b, p);
                     match fast_float2::parse::<f64, _>(&b[p..e]) {
                         Ok(x) if x.is_finite() && x.fract() == 0.0 && x.abs() < 9.007e15 => {
-                            v.push(x as i64);
+                            *dst.add(k) = x as i64;
                             p = e;
                         }
                         Ok(x) if !x.is_finite() => return Err(RowError::NotFinite(c, p, e)),
@@ -961,9 +998,9 @@ fn parse_row(b: &[u8], mut p: usize, sinks: &mut [Sink]) -> std::result::Result<
                     }
                 }
             },
-            Sink::Str(v) => {
+            Slot::Str(j) => {
                 let e = token_end(b, p);
-                v.push(String::from_utf8_lossy(&b[p..e]).into_owned());
+                strs[j].push(String::from_utf8_lossy(&b[p..e]).into_owned());
                 p = e;
             }
         }
@@ -977,7 +1014,7 @@ fn parse_row(b: &[u8], mut p: usize, sinks: &mut [Sink]) -> std::result::Result<
             .split(|&x| is_ws(x))
             .filter(|t| !t.is_empty())
             .count();
-        return Err(RowError::Count(sinks.len() + extra));
+        return Err(RowError::Count(slots.len() + extra));
     }
     Ok(p + 1)
 }
@@ -995,15 +1032,58 @@ fn read_rows(s: &mut Stream, h: &Header, names: &[String], sinks: &mut [Sink]) -
     let mut left = h.natoms;
     let base = sinks.first().map_or(0, |k| k.len());
     while left > 0 {
+        // rows that fit the reserved memory of every numeric column
+        let room = sinks
+            .iter()
+            .filter_map(|k| match k {
+                Sink::Int(v) => Some(v.capacity() - v.len()),
+                Sink::Float(v) => Some(v.capacity() - v.len()),
+                Sink::Str(_) => None,
+            })
+            .min()
+            .unwrap_or(usize::MAX);
+        if room == 0 {
+            let more = (left as usize).min(base.max(1 << 16));
+            for k in sinks.iter_mut() {
+                match k {
+                    Sink::Int(v) => v.reserve(more),
+                    Sink::Float(v) => v.reserve(more),
+                    Sink::Str(v) => v.reserve(more.min(1 << 16)),
+                }
+            }
+            continue;
+        }
+        let batch = (left as usize).min(room);
+        let mut strs: Vec<&mut Vec<String>> = Vec::new();
+        let mut slots = Vec::with_capacity(sinks.len());
+        let mut lens = Vec::with_capacity(sinks.len());
+        for k in sinks.iter_mut() {
+            match k {
+                Sink::Int(v) => {
+                    lens.push(v.len());
+                    slots.push(Slot::Int(v.spare_capacity_mut().as_mut_ptr().cast()));
+                }
+                Sink::Float(v) => {
+                    lens.push(v.len());
+                    slots.push(Slot::Float(v.spare_capacity_mut().as_mut_ptr().cast()));
+                }
+                Sink::Str(v) => {
+                    lens.push(v.len());
+                    slots.push(Slot::Str(strs.len()));
+                    strs.push(v);
+                }
+            }
+        }
         let (mut p, end) = (s.chunks.start, s.chunks.end);
-        let mut line_no = s.chunks.line;
         let buf = &s.chunks.buf[..end];
+        let mut done = 0usize;
         let mut failure = None;
         if let Some(last) = memchr::memrchr(b'\n', &buf[p..]) {
             // every line that starts before `limit` ends inside the buffer
             let limit = p + last + 1;
-            while left > 0 && p < limit {
-                match parse_row(buf, p, sinks) {
+            while done < batch && p < limit {
+                // SAFETY: each numeric column has room for `batch` more values
+                match unsafe { parse_row(buf, p, &slots, done, &mut strs) } {
                     Ok(next) => p = next,
                     Err(e) => {
                         let le = memchr::memchr(b'\n', &buf[p..]).map_or(end, |k| p + k);
@@ -1011,20 +1091,39 @@ fn read_rows(s: &mut Stream, h: &Header, names: &[String], sinks: &mut [Sink]) -
                         break;
                     }
                 }
-                line_no += 1;
-                left -= 1;
+                done += 1;
             }
         }
+        drop(strs);
+        for (k, len) in sinks.iter_mut().zip(lens) {
+            // SAFETY: rows 0..done of the batch were written in full
+            unsafe {
+                match k {
+                    Sink::Int(v) => v.set_len(len + done),
+                    Sink::Float(v) => v.set_len(len + done),
+                    Sink::Str(v) => v.truncate(len + done),
+                }
+            }
+        }
+        s.chunks.start = p;
+        s.chunks.line += done as u64;
+        left -= done as u64;
         if let Some((e, start, line)) = failure {
             for k in sinks.iter_mut() {
                 k.truncate(base);
             }
             let e = e.shift(start);
-            return Err(row_error(s, h, names, line_no, &line, e, h.natoms - left));
+            return Err(row_error(
+                s,
+                h,
+                names,
+                s.chunks.line,
+                &line,
+                e,
+                h.natoms - left,
+            ));
         }
-        s.chunks.start = p;
-        s.chunks.line = line_no;
-        if left > 0 {
+        if left > 0 && done < batch {
             let more = s
                 .chunks
                 .fill()

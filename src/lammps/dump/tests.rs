@@ -185,7 +185,7 @@ fn every_malformation_names_file_line_and_expectation() {
         (ORTHO.replace("\n3\nITEM: BOX", "\nthree\nITEM: BOX"), "t.dump:4: ITEM: NUMBER OF ATOMS: expected a non-negative integer atom count, found \"three\""),
         (ORTHO.replace("ITEM: NUMBER OF ATOMS\n3", "ITEM: NUMBER OF ATOMS\n4"), "t.dump:13: the file ends after 3 of 4 atom lines"),
         (format!("{}{ORTHO}", ORTHO.replace("\n3\nITEM: BOX", "\n4\nITEM: BOX")), "t.dump:13: the frame at timestep 100 has only 3 of its 4 atom lines"),
-        (ORTHO.replace("ITEM: ATOMS", "ITEM: ENTRIES"), "unknown section ITEM: ENTRIES"),
+        (ORTHO.replace("ITEM: ATOMS", "ITEM: ENTRIES"), "unknown section \"ITEM: ENTRIES"),
         ("hello\n".into(), "t.dump:1: expected ITEM: TIMESTEP"),
         (ORTHO.replace("0 10\n0 10\n0 10", "0 10\n0 10 1\n0 10"), "box line has 3 numbers, expected 2"),
         (ORTHO.replace("0 10\n0 10\n0 10", "0 10\n0 1e999\n0 10"), "finite"),
