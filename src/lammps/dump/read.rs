@@ -662,25 +662,18 @@ fn read_box(s: &mut Stream, line_no: u64, words: &[String]) -> Result<DumpBox> {
         return DumpBox::from_general(r(0), r(1), r(2), col(3), flags).map_err(geo);
     }
     let tilted = style == 3 || rows.iter().all(|r| r.1.len() == 3);
+    let want = if tilted { 3 } else { 2 };
+    if rows.iter().any(|r| r.1.len() != want) {
+        return Err(Error::parse(
+            &s.path,
+            line_no,
+            "box lines mix 2 and 3 numbers; expected lo hi (orthogonal) or lo hi tilt \
+             (triclinic) on every line",
+        ));
+    }
     if tilted {
-        if rows.iter().any(|r| r.1.len() != 3) {
-            return Err(Error::parse(
-                &s.path,
-                line_no,
-                "box lines mix 2 and 3 numbers; expected lo hi (orthogonal) or lo hi tilt \
-                 (triclinic) on every line",
-            ));
-        }
         DumpBox::from_bounding(col(0), col(1), col(2), flags).map_err(geo)
     } else {
-        if rows.iter().any(|r| r.1.len() != 2) {
-            return Err(Error::parse(
-                &s.path,
-                line_no,
-                "box lines mix 2 and 3 numbers; expected lo hi (orthogonal) or lo hi tilt \
-                 (triclinic) on every line",
-            ));
-        }
         DumpBox::orthogonal(col(0), col(1), flags).map_err(geo)
     }
 }
@@ -714,8 +707,9 @@ fn big_vec<T>(cap: usize) -> Vec<T> {
 
 impl Sink {
     fn for_column(name: &str, first: Option<&[u8]>, cap: usize) -> Sink {
-        let looks_int = first.is_none_or(|t| parse_int(t).is_some_and(|(_, n)| n == t.len()));
-        let looks_num = first.is_none_or(
+        let looks_int = first.map_or(true, |t| parse_int(t).is_some_and(|(_, n)| n == t.len()));
+        let looks_num = first.map_or(
+            true,
             |t| matches!(fast_float2::parse_partial::<f64, _>(t), Ok((_, n)) if n == t.len()),
         );
         if text_by_name(name) {
@@ -1375,7 +1369,7 @@ mod tests {
             let mut b = bad.as_bytes().to_vec();
             b.push(b'\n');
             assert!(
-                parse_float_at(&b, 0).is_none_or(|(_, e)| !ends_token(&b, e) || e == 0),
+                parse_float_at(&b, 0).map_or(true, |(_, e)| !ends_token(&b, e) || e == 0),
                 "{bad}"
             );
         }

@@ -152,15 +152,6 @@ impl DumpWriter {
             Some(p) if !p.as_os_str().is_empty() => p,
             _ => Path::new("."),
         };
-        if !dir.is_dir() {
-            return Err(Error::io(
-                path,
-                std::io::Error::new(
-                    std::io::ErrorKind::NotFound,
-                    format!("output folder {} does not exist", dir.display()),
-                ),
-            ));
-        }
         let name = path
             .file_name()
             .map(|s| s.to_string_lossy().to_string())
@@ -169,7 +160,10 @@ impl DumpWriter {
             .prefix(&format!(".{name}."))
             .suffix(".tmp")
             .tempfile_in(dir)
-            .map_err(|e| Error::io(path, e))?;
+            .map_err(|e| {
+                let msg = format!("cannot write in output folder {}: {e}", dir.display());
+                Error::io(path, std::io::Error::new(e.kind(), msg))
+            })?;
         let (file, tmp) = tmp.into_parts();
         let bw = BufWriter::with_capacity(1 << 20, file);
         let sink = if name.ends_with(".gz") {
