@@ -273,3 +273,19 @@ fn write_read_round_trip_is_exact() {
     assert!(read_packing(&path, Some(3), None).is_err());
     let _ = Path::new("");
 }
+
+#[test]
+fn a_cell_the_bounding_box_cannot_hold_is_refused_by_the_writer() {
+    // found by fuzzing: xz ~ 1e18 lx leaves nothing of lx in the bounding box
+    use crate::cell::{Cell, Vector};
+    let cell = Cell::new(
+        Vector::<3>::new(1.0, 0.0, 0.0),
+        Vector::<3>::new(1.0, 2.0, 3.0),
+        &[1.085, 8.66e17, 0.0],
+    )
+    .unwrap();
+    let p = crate::packing::Packing::new(cell, vec![Vector::<3>::new(1.5, 1.0, 1.0)], vec![1.0]);
+    let mut buf = Vec::new();
+    let e = write_frame(&mut buf, &p, 0, &[]).unwrap_err().to_string();
+    assert!(e.contains("bounding box cannot hold"), "{e}");
+}

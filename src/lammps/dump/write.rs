@@ -60,6 +60,22 @@ pub fn write_frame<const D: usize, W: Write>(
         }
     } else {
         let (lo_b, hi_b) = b.bounding();
+        // the bounding box must give the cell back: a tilt so many times the length it leans
+        // on that the length drowns in rounding cannot be written this way
+        let lengths = b.lengths();
+        let ok = DumpBox::from_bounding(lo_b, hi_b, b.tilt, vec![]).is_ok_and(|c| {
+            (0..3).all(|a| (c.lengths()[a] - lengths[a]).abs() <= 1e-9 * lengths[a])
+        });
+        if !ok {
+            return Err(std::io::Error::new(
+                std::io::ErrorKind::InvalidInput,
+                format!(
+                    "tilts xy xz yz = {:?} dwarf the lengths {:?}: a dump's bounding box cannot \
+                     hold this cell to 1e-9; write a data file instead",
+                    b.tilt, lengths
+                ),
+            ));
+        }
         s.push_str("ITEM: BOX BOUNDS xy xz yz pp pp pp\n");
         for a in 0..3 {
             line(&mut s, &[lo_b[a], hi_b[a], b.tilt[a]]);
