@@ -581,7 +581,8 @@ fn read_box(s: &mut Stream, line_no: u64, words: &[String]) -> Result<DumpBox> {
         ["xy", "xz", "yz", rest @ ..] => (3, rest),
         rest => (2, rest),
     };
-    let pre2009 = flags.is_empty();
+    // only the plain form predates boundary flags; `xy xz yz` and `abc origin` always carry them
+    let pre2009 = flags.is_empty() && style == 2;
     if !pre2009 && flags.len() != 3 {
         return Err(Error::parse(
             &s.path,

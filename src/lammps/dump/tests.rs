@@ -289,3 +289,16 @@ fn a_cell_the_bounding_box_cannot_hold_is_refused_by_the_writer() {
     let e = write_frame(&mut buf, &p, 0, &[]).unwrap_err().to_string();
     assert!(e.contains("bounding box cannot hold"), "{e}");
 }
+
+#[test]
+fn general_box_without_boundary_flags_is_an_error_not_a_panic() {
+    // found by fuzzing: `abc origin` with no flags took the pre-2009 path and read 2 numbers
+    let text = "ITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n0\nITEM: BOX BOUNDS abc origin\n0 8\n0 8\n-0.5 0.5\nITEM: ATOMS id x y z\n";
+    let e = err(text);
+    assert!(
+        e.contains("t.dump:5:") && e.contains("boundary flags"),
+        "{e}"
+    );
+    let e = err(&text.replace(" abc origin", " xy xz yz"));
+    assert!(e.contains("boundary flags"), "{e}");
+}
