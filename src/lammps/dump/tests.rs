@@ -302,3 +302,58 @@ fn general_box_without_boundary_flags_is_an_error_not_a_panic() {
     let e = err(&text.replace(" abc origin", " xy xz yz"));
     assert!(e.contains("boundary flags"), "{e}");
 }
+
+#[test]
+fn series_are_ordered_by_timestep_and_processor_sets_joined() {
+    let dir = tempfile::tempdir().unwrap();
+    let frame = |step: u64, ids: &[i64]| {
+        let mut s = format!("ITEM: TIMESTEP\n{step}\nITEM: NUMBER OF ATOMS\n{}\nITEM: BOX BOUNDS pp pp pp\n0 10\n0 10\n0 10\nITEM: ATOMS id x y z\n", ids.len());
+        for id in ids {
+            s.push_str(&format!("{id} 1 2 3\n"));
+        }
+        s
+    };
+    // `*` in numeric order (5 < 40 < 300, unlike the names), gzip mixed in
+    for step in [300u64, 5, 40] {
+        let p = dir.path().join(format!("s.{step}.dump"));
+        let text = frame(step, &[1, 2]);
+        if step == 40 {
+            let mut e = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());
+            std::io::Write::write_all(&mut e, text.as_bytes()).unwrap();
+            std::fs::write(&p, e.finish().unwrap()).unwrap();
+        } else {
+            std::fs::write(&p, text).unwrap();
+        }
+    }
+    std::fs::write(dir.path().join("s.notastep.dump"), "junk").unwrap();
+    let steps: Vec<u64> = DumpReader::open(&dir.path().join("s.*.dump"))
+        .unwrap()
+        .map(|f| f.unwrap().timestep)
+        .collect();
+    assert_eq!(steps, [5, 40, 300]);
+    // `%` alone: two processors, two frames each, joined in processor order
+    std::fs::write(dir.path().join("p.0"), frame(0, &[1, 3]) + &frame(10, &[3])).unwrap();
+    std::fs::write(dir.path().join("p.1"), frame(0, &[2]) + &frame(10, &[1, 2])).unwrap();
+    let f: Vec<Frame> = DumpReader::open(&dir.path().join("p.%"))
+        .unwrap()
+        .collect::<Result<_>>()
+        .unwrap();
+    assert_eq!(f.len(), 2);
+    assert_eq!(f[0].ids().unwrap(), &[1, 3, 2]);
+    assert_eq!(f[1].ids().unwrap(), &[3, 1, 2]);
+    let (p, line) = f[1].line_of(1);
+    assert!(p.ends_with("p.1") && line == 20, "{p:?}:{line}");
+    // a part that disagrees is named
+    std::fs::write(dir.path().join("p.1"), frame(0, &[2]) + &frame(20, &[1, 2])).unwrap();
+    let e = DumpReader::open(&dir.path().join("p.%"))
+        .unwrap()
+        .collect::<Result<Vec<_>>>()
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("p.1:") && e.contains("timestep 20 (expected 10)"),
+        "{e}"
+    );
+    assert_eq!(count_frames(&dir.path().join("s.*.dump")).unwrap(), 3);
+    assert!(DumpReader::open(&dir.path().join("none.*")).is_err());
+}
