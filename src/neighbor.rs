@@ -18,6 +18,12 @@
 //! covers both particle motion and box deformation: with `A = H H₀⁻¹` the affine map of the box
 //! since the build and `u` the largest non-affine displacement, a pair absent at build (farther
 //! than `(Dᵢ+Dⱼ)/2 + skin`) is still apart while `2u + ‖A − I‖ (D_max + skin) ≤ skin`.
+//!
+//! Every listed pair also carries the periodic image it was found at ([`NeighborList::image_code`]):
+//! `j`'s image nearest to `i` is `r_j + H n` with `n` an integer vector in the user's basis. A
+//! force kernel that keeps positions unwrapped between builds then needs no minimum-image search
+//! per pair and step: it adds the shift `H n` (a table of at most 5ᵈ vectors, recomputed when the
+//! box deforms) and stays exact for any tilt, as LAMMPS's ghost atoms do.
 
 use rayon::prelude::*;
 
@@ -195,7 +201,15 @@ pub struct NeighborList<const D: usize> {
     ref_positions: Vec<Vector<D>>,
     ref_cell: Cell<D>,
     ref_h_inv: Matrix<D>,
+    /// Per-pair image code (parallel to `list`), `None` when some image fell outside the code range.
+    codes: Option<Vec<u8>>,
+    /// Integer matrix from the size-reduced basis to the user's basis (`R = H M`).
+    basis: [[i32; D]; D],
 }
+
+/// Images per axis that a code can express: shifts −2..=2 in the size-reduced basis.
+const CODE_SPAN: i32 = 5;
+const CODE_HALF: i32 = 2;
 
 impl<const D: usize> NeighborList<D> {
     /// Builds the list for particles at `positions` (Cartesian, wrapped or not) with `diameters`.
@@ -241,10 +255,32 @@ impl<const D: usize> NeighborList<D> {
             Collections::geometric(dmin, dmax, settings.collection_ratio)
         };
         let bcell = cell.size_reduced();
-        let s: Vec<Vector<D>> = positions
+        // reduced coordinates folded into [0, 1) and the whole cells `w` taken off, so that each
+        // pair's image is known exactly
+        let (s, w): (Vec<Vector<D>>, Vec<[i32; D]>) = positions
             .par_iter()
-            .map(|r| bcell.wrapped_reduced(r))
-            .collect();
+            .map(|r| {
+                let mut s = bcell.to_reduced(r);
+                let mut w = [0i32; D];
+                for a in 0..D {
+                    let mut k = s[a].floor();
+                    s[a] -= k;
+                    if s[a] >= 1.0 {
+                        s[a] = 0.0;
+                        k += 1.0;
+                    }
+                    w[a] = k as i32;
+                }
+                (s, w)
+            })
+            .unzip();
+        let mut basis = [[0i32; D]; D];
+        let m = cell.h_inv() * bcell.h();
+        for (r, row) in basis.iter_mut().enumerate() {
+            for (c, v) in row.iter_mut().enumerate() {
+                *v = m[(r, c)].round() as i32;
+            }
+        }
         let class: Vec<u8> = diameters.iter().map(|&d| collections.of(d) as u8).collect();
         let widths = bcell.perpendicular_widths();
         let grids: Vec<BinGrid<D>> = (0..collections.len())
@@ -260,17 +296,20 @@ impl<const D: usize> NeighborList<D> {
 
         // rows in parallel chunks, then stitched into one compressed array
         let chunk = 4096;
-        let rows: Vec<(Vec<u32>, Vec<u32>)> = (0..n)
+        let rows: Vec<(Vec<u32>, Vec<u32>, Vec<u8>, bool)> = (0..n)
             .collect::<Vec<_>>()
             .par_chunks(chunk)
             .map(|idx| {
                 let mut counts = Vec::with_capacity(idx.len());
                 let mut list = Vec::new();
+                let mut codes = Vec::new();
+                let mut codes_ok = true;
                 let mut stencil = Vec::with_capacity(27);
                 for &i in idx {
                     let before = list.len();
                     let ci = class[i] as usize;
                     let si = s[i];
+                    let wi = w[i];
                     let di = diameters[i];
                     for (cj, grid) in grids.iter().enumerate().skip(ci) {
                         grid.stencil(&si, &mut stencil);
@@ -281,33 +320,49 @@ impl<const D: usize> NeighborList<D> {
                                     continue;
                                 }
                                 let mut ds = s[j] - si;
+                                let mut k = [0f64; D];
                                 for a in 0..D {
-                                    ds[a] -= ds[a].round();
+                                    k[a] = ds[a].round();
+                                    ds[a] -= k[a];
                                 }
                                 let dr = h * ds;
                                 let cut = 0.5 * (di + diameters[j]) + skin;
                                 if dr.norm_squared() < cut * cut {
                                     list.push(j as u32);
+                                    // image of j nearest i: r_j + R t, t = w_i − w_j − k
+                                    let mut code = 0i32;
+                                    for a in (0..D).rev() {
+                                        let t = wi[a] - w[j][a] - k[a] as i32;
+                                        if t.abs() > CODE_HALF {
+                                            codes_ok = false;
+                                        }
+                                        code = code * CODE_SPAN + (t + CODE_HALF);
+                                    }
+                                    codes.push(code.clamp(0, 255) as u8);
                                 }
                             }
                         }
                     }
                     counts.push((list.len() - before) as u32);
                 }
-                (counts, list)
+                (counts, list, codes, codes_ok)
             })
             .collect();
         let total: usize = rows.iter().map(|r| r.1.len()).sum();
         let mut start = Vec::with_capacity(n + 1);
         let mut list = Vec::with_capacity(total);
+        let mut codes = Vec::with_capacity(total);
+        let mut codes_ok = true;
         start.push(0u32);
-        for (counts, l) in rows {
+        for (counts, l, c, ok) in rows {
             let mut acc = *start.last().unwrap();
             for c in counts {
                 acc += c;
                 start.push(acc);
             }
             list.extend_from_slice(&l);
+            codes.extend_from_slice(&c);
+            codes_ok &= ok;
         }
         if total >= u32::MAX as usize {
             return Err(Error::Param(format!(
@@ -323,7 +378,47 @@ impl<const D: usize> NeighborList<D> {
             ref_positions: positions.to_vec(),
             ref_cell: cell.clone(),
             ref_h_inv: *cell.h_inv(),
+            codes: codes_ok.then_some(codes),
+            basis,
         })
+    }
+
+    /// Image codes of the listed pairs, parallel to the flat array of [`NeighborList::raw`];
+    /// `None` when the positions given to [`NeighborList::build`] were so far outside the cell
+    /// that an image needed more than ±2 cells (wrap positions first to always get codes).
+    pub fn image_codes(&self) -> Option<&[u8]> {
+        self.codes.as_deref()
+    }
+
+    /// Number of distinct image codes (`5ᵈ`).
+    pub fn image_code_count() -> usize {
+        (CODE_SPAN as usize).pow(D as u32)
+    }
+
+    /// The integer image `n` (user's basis) of `code`: the pair's `j` nearest to `i` sits at
+    /// `r_j + H n`, with `H` the cell matrix at build time, and stays so as the box deforms
+    /// affinely.
+    pub fn image_code(&self, code: u8) -> [i32; D] {
+        let mut c = code as i32;
+        let mut t = [0i32; D];
+        for v in t.iter_mut() {
+            *v = c % CODE_SPAN - CODE_HALF;
+            c /= CODE_SPAN;
+        }
+        let mut n = [0i32; D];
+        for (r, v) in n.iter_mut().enumerate() {
+            *v = (0..D).map(|k| self.basis[r][k] * t[k]).sum();
+        }
+        n
+    }
+
+    /// The largest non-affine displacement any particle may have made since the build, in a
+    /// cell deformed to matrix `h`, before the list may miss a contact (half of the skin left
+    /// once the strain term of the module docs is paid); 0 when nothing is left.
+    pub fn allowed_displacement(&self, h: &Matrix<D>) -> f64 {
+        let a = h * self.ref_h_inv;
+        let strain = (a - Matrix::<D>::identity()).norm();
+        (0.5 * (self.settings.skin - strain * (self.dmax + self.settings.skin))).max(0.0)
     }
 
     /// Neighbors `j` of particle `i` listed with `i` (each pair appears under one member only).
@@ -488,6 +583,30 @@ mod tests {
         )
         .unwrap();
         assert_eq!(listed(&nl), brute(&cell, &pos, &d, 0.0));
+    }
+
+    #[test]
+    fn image_codes_give_the_nearest_image_for_any_tilt() {
+        for (seed, tilts) in [(11u64, [0.0, 0.0, 0.0]), (12, [35.0, -20.0, 27.0])] {
+            let (cell, pos, d) = random_system::<3>(seed, 800, 5.0, &tilts, 30.0);
+            let pos: Vec<_> = pos.iter().map(|r| cell.wrap(r).0).collect();
+            let nl = NeighborList::build(&cell, &pos, &d, NeighborSettings::default()).unwrap();
+            let codes = nl.image_codes().expect("codes for positions within a cell");
+            let (start, list) = nl.raw();
+            for i in 0..pos.len() {
+                for k in start[i] as usize..start[i + 1] as usize {
+                    let j = list[k] as usize;
+                    let n = nl.image_code(codes[k]);
+                    let nv = Vector::<3>::from_fn(|a, _| n[a] as f64);
+                    let dr = pos[j] + cell.h() * nv - pos[i];
+                    let want = cell.minimum_image(&(pos[j] - pos[i]));
+                    assert!(
+                        (dr - want).norm() < 1e-9,
+                        "pair {i} {j}: {dr:?} vs {want:?}"
+                    );
+                }
+            }
+        }
     }
 
     #[test]
