@@ -1,0 +1,892 @@
+//! The engine: one step is LAMMPS's `Verlet::run` iteration for the decks' fixes —
+//! `initial_integrate` (nve/sphere), neighbor decision and rebuild, pair forces,
+//! `final_integrate`, `end_of_step` (the barostat, then the halt test every `K` steps), output.
+//!
+//! Positions are kept unwrapped between neighbor builds and wrapped (in the size-reduced basis)
+//! at each build; pairs carry their periodic image, so the force loop never searches for a
+//! minimum image. At every `sort_every`-th build the particles are reordered along a Morton curve
+//! of their reduced coordinates so that neighbors sit close in memory. All of this is invisible
+//! outside: [`Engine::packing`] returns the particles in their input order, wrapped into the cell
+//! with image flags.
+
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use serde::{Deserialize, Serialize};
+
+use crate::cell::{Matrix, Vector};
+use crate::dem::barostat::{remap, Barostat, BarostatKind};
+use crate::dem::domain::Domain;
+use crate::dem::force::{self, ContactLaw, ForceScratch, ForceSums, Particle};
+use crate::dem::halt::{self, KineticEnergy};
+use crate::dem::integrate;
+use crate::dem::stability::{self, TimeStepLimit};
+use crate::error::{Error, Result};
+use crate::neighbor::{NeighborList, NeighborSettings};
+use crate::packing::Packing;
+use crate::protocol::{HaltKe, JamParams};
+
+/// Engine settings that are not part of the protocol.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EngineOptions {
+    /// Box control.
+    pub barostat: BarostatKind,
+    /// Worker threads (0: all cores). Results are bitwise reproducible for a given count.
+    pub threads: usize,
+    /// Skip the refusal of an unstable τ or Δt (to study the instability itself).
+    pub unsafe_params: bool,
+    /// Blow-up threshold: largest overlap, as a fraction of the smaller diameter.
+    pub overlap_fraction: f64,
+    /// Re-sort particles along a Morton curve every this many neighbor builds (0: never).
+    pub sort_every: u64,
+    /// Ratio of the diameter collections of the neighbor bins.
+    pub collection_ratio: f64,
+}
+
+impl Default for EngineOptions {
+    fn default() -> Self {
+        EngineOptions {
+            barostat: BarostatKind::DeformPressure,
+            threads: 1,
+            unsafe_params: false,
+            overlap_fraction: 0.2,
+            sort_every: 10,
+            collection_ratio: 2.0,
+        }
+    }
+}
+
+/// Wall time spent per part of the step.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Timing {
+    pub pair: f64,
+    pub neighbor: f64,
+    pub integrate: f64,
+    pub barostat: f64,
+    pub other: f64,
+}
+
+impl Timing {
+    pub fn total(&self) -> f64 {
+        self.pair + self.neighbor + self.integrate + self.barostat + self.other
+    }
+}
+
+/// One row of the thermo table, with the decks' columns.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ThermoRow {
+    pub step: u64,
+    /// `Σ ½ m v² / N`.
+    pub ke: f64,
+    /// Virial pressure tensor, LAMMPS order (xx, yy, zz, xy, xz, yz).
+    pub pressure: [f64; 6],
+    /// Packing fraction.
+    pub phi: f64,
+    pub lengths: Vec<f64>,
+    /// xy (2d) or xy, xz, yz (3d).
+    pub tilts: Vec<f64>,
+    /// Pressure part of the halt test.
+    pub okp: bool,
+    /// Backbone KE per non-rattler and rattler count (backbone halt only).
+    pub backbone: Option<(f64, usize)>,
+}
+
+impl ThermoRow {
+    /// Column names, as the decks' `thermo_style` names them.
+    pub fn columns(dim: usize, backbone: bool) -> Vec<String> {
+        let mut c = vec!["Step".to_string(), "v_keatom".into()];
+        if backbone {
+            c.push("v_kebbN".into());
+            c.push("c_rh".into());
+        }
+        for k in 1..=if dim == 3 { 6 } else { 4 } {
+            c.push(format!("c_P[{k}]"));
+        }
+        if dim == 2 {
+            c.push("c_P".into());
+        }
+        c.push("v_phi".into());
+        if dim == 2 {
+            c.extend(["Lx", "Ly", "Xy"].map(String::from));
+        } else {
+            c.extend(["Xy", "Xz", "Yz"].map(String::from));
+        }
+        c.push("v_okp".into());
+        c
+    }
+
+    /// Values in the order of [`ThermoRow::columns`].
+    pub fn values(&self, dim: usize) -> Vec<f64> {
+        let mut v = vec![self.step as f64, self.ke];
+        if let Some((k, n)) = self.backbone {
+            v.push(k);
+            v.push(n as f64);
+        }
+        let np = if dim == 3 { 6 } else { 4 };
+        v.extend_from_slice(&self.pressure[..np]);
+        if dim == 2 {
+            v.push(0.5 * (self.pressure[0] + self.pressure[1]));
+        }
+        v.push(self.phi);
+        if dim == 2 {
+            v.extend_from_slice(&self.lengths);
+            v.push(self.tilts[0]);
+        } else {
+            v.extend_from_slice(&self.tilts);
+        }
+        v.push(if self.okp { 1.0 } else { 0.0 });
+        v
+    }
+}
+
+/// A progress report (every halt-test interval).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Progress {
+    pub step: u64,
+    pub max_steps: u64,
+    pub ke: f64,
+    pub pressure_error: f64,
+    pub phi: f64,
+    pub wall: Duration,
+}
+
+/// What the engine tells whoever drives it.
+pub trait Observer<const D: usize> {
+    /// Every halt-test interval.
+    fn progress(&mut self, _p: &Progress) {}
+    /// Every `thermo_every` steps, at step 0 and at the last step.
+    fn thermo(&mut self, _row: &ThermoRow) -> Result<()> {
+        Ok(())
+    }
+    /// Every `dump_every` steps (when > 0).
+    fn dump(&mut self, _engine: &Engine<D>) -> Result<()> {
+        Ok(())
+    }
+    /// Every halt-test interval, with the state consistent and checked; may save a checkpoint.
+    fn checkpoint(&mut self, _engine: &Engine<D>) -> Result<()> {
+        Ok(())
+    }
+}
+
+/// An observer that does nothing.
+pub struct Silent;
+impl<const D: usize> Observer<D> for Silent {}
+
+/// How a run ended.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunSummary {
+    /// The halt criteria were met (otherwise the step limit was reached).
+    pub halted: bool,
+    pub steps: u64,
+    pub final_row: ThermoRow,
+    pub neighbor_builds: u64,
+    pub timing: Timing,
+    /// Wall time of this process's part of the run, in seconds.
+    pub wall: f64,
+    pub dt_limit: f64,
+}
+
+/// The native DEM engine for a packing of dimension `D`.
+pub struct Engine<const D: usize> {
+    pub(crate) params: JamParams,
+    pub(crate) opts: EngineOptions,
+    law: ContactLaw,
+    pub(crate) p: Vec<Particle<D>>,
+    pub(crate) f: Vec<Vector<D>>,
+    dtfm: Vec<f64>,
+    pub(crate) ids: Vec<u64>,
+    pub(crate) types: Vec<u32>,
+    pub(crate) diam: Vec<f64>,
+    pub(crate) dens: Vec<f64>,
+    /// Original index of each internal slot.
+    pub(crate) orig: Vec<u32>,
+    /// Image flags (user basis) of the internal positions.
+    pub(crate) image: Vec<[i32; D]>,
+    /// Positions and box at the last neighbor build.
+    pub(crate) held: Vec<Vector<D>>,
+    pub(crate) held_domain: Domain<D>,
+    pub(crate) domain: Domain<D>,
+    pub(crate) barostat: Barostat<D>,
+    pub(crate) step: u64,
+    pub(crate) virial: [f64; 6],
+    /// `Σ m v²` after the last final half-kick.
+    pub(crate) mv2: f64,
+    pub(crate) builds: u64,
+    pub(crate) thermo: Vec<ThermoRow>,
+    pub(crate) halted: bool,
+    list: NeighborList<D>,
+    codes_table: Vec<[i32; D]>,
+    shifts: Vec<Vector<D>>,
+    scratch: ForceScratch<D>,
+    pool: Arc<rayon::ThreadPool>,
+    pub(crate) timing: Timing,
+    limit: TimeStepLimit,
+    dmin: f64,
+    last_stats: ForceSums,
+}
+
+/// LAMMPS's sphere mass from a diameter and density (`atom_style sphere`, also in 2d).
+pub fn lammps_mass(diameter: f64, density: f64) -> f64 {
+    let r = 0.5 * diameter;
+    4.0 * std::f64::consts::PI / 3.0 * r * r * r * density
+}
+
+fn pool(threads: usize) -> Result<Arc<rayon::ThreadPool>> {
+    let mut b = rayon::ThreadPoolBuilder::new();
+    if threads > 0 {
+        b = b.num_threads(threads);
+    }
+    b.build()
+        .map(Arc::new)
+        .map_err(|e| Error::Param(format!("cannot start {threads} threads: {e}")))
+}
+
+impl<const D: usize> Engine<D> {
+    /// Sets up a run of `packing` (LAMMPS `run` setup: wrap, neighbor build, forces of step 0).
+    pub fn new(packing: &Packing<D>, params: &JamParams, opts: &EngineOptions) -> Result<Self> {
+        packing.validate()?;
+        if packing.is_empty() {
+            return Err(Error::Param("the packing has no particles".into()));
+        }
+        if params.dim != D {
+            return Err(Error::Param(format!(
+                "the parameters are for {}d but the packing is {D}d",
+                params.dim
+            )));
+        }
+        if opts.unsafe_params {
+            let mut relaxed = params.clone();
+            relaxed.tau = relaxed.tau.max(crate::protocol::stable_tau(
+                D,
+                params.pressure,
+                params.dt,
+                params.kn,
+            ));
+            relaxed.validate()?;
+        } else {
+            params.validate()?;
+        }
+        if !(opts.overlap_fraction > 0.0 && opts.overlap_fraction <= 1.0) {
+            return Err(Error::Param(format!(
+                "overlap fraction {} must be in (0, 1]",
+                opts.overlap_fraction
+            )));
+        }
+        let n = packing.len();
+        let masses: Vec<f64> = (0..n)
+            .map(|i| lammps_mass(packing.diameters[i], packing.densities[i]))
+            .collect();
+        let limit = if opts.unsafe_params {
+            stability::time_step_limit(&masses, params.kn, params.gamma_n, D)
+        } else {
+            stability::check_time_step(packing, &masses, params.dt, params.kn, params.gamma_n)?
+        };
+        let vel = packing.velocities.clone();
+        let p: Vec<Particle<D>> = (0..n)
+            .map(|i| Particle {
+                x: packing.positions[i],
+                v: vel
+                    .as_ref()
+                    .map(|v| v[i])
+                    .unwrap_or_else(Vector::<D>::zeros),
+                radius: 0.5 * packing.diameters[i],
+                mass: masses[i],
+            })
+            .collect();
+        let domain = Domain::from_cell(&packing.cell);
+        let dtfm = integrate::half_kick_factors(&p, params.dt);
+        let settings = NeighborSettings {
+            skin: params.skin,
+            collection_ratio: opts.collection_ratio,
+        };
+        let cell = domain.to_cell()?;
+        let xs: Vec<Vector<D>> = p.iter().map(|q| q.x).collect();
+        // a provisional list; `rebuild` replaces it after wrapping
+        let list = NeighborList::build(&cell, &xs[..0], &packing.diameters[..0], settings)?;
+        let mut e = Engine {
+            params: params.clone(),
+            opts: opts.clone(),
+            law: ContactLaw {
+                kn: params.kn,
+                gamma_n: params.gamma_n,
+                limit_damping: params.limit_damping,
+            },
+            f: vec![Vector::<D>::zeros(); n],
+            dtfm,
+            ids: packing.ids.clone(),
+            types: packing.types.clone(),
+            diam: packing.diameters.clone(),
+            dens: packing.densities.clone(),
+            orig: (0..n as u32).collect(),
+            image: packing.images.clone().unwrap_or_else(|| vec![[0; D]; n]),
+            held: xs,
+            held_domain: domain,
+            barostat: Barostat::new(opts.barostat, params, domain),
+            domain,
+            step: 0,
+            virial: [0.0; 6],
+            mv2: 0.0,
+            builds: 0,
+            thermo: Vec::new(),
+            halted: false,
+            list,
+            codes_table: Vec::new(),
+            shifts: Vec::new(),
+            scratch: ForceScratch::default(),
+            pool: pool(opts.threads)?,
+            timing: Timing::default(),
+            limit,
+            dmin: packing
+                .diameters
+                .iter()
+                .cloned()
+                .fold(f64::INFINITY, f64::min),
+            last_stats: ForceSums::default(),
+            p,
+        };
+        e.rebuild(true)?;
+        e.compute_forces(true);
+        e.mv2 = e.p.iter().map(|q| q.mass * q.v.norm_squared()).sum();
+        Ok(e)
+    }
+
+    /// Restores an engine from checkpointed state (see [`crate::dem::checkpoint`]).
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn restore(
+        params: JamParams,
+        opts: EngineOptions,
+        parts: crate::dem::checkpoint::Parts<D>,
+    ) -> Result<Self> {
+        let n = parts.p.len();
+        let masses: Vec<f64> = parts.p.iter().map(|q| q.mass).collect();
+        let limit = stability::time_step_limit(&masses, params.kn, params.gamma_n, D);
+        let settings = NeighborSettings {
+            skin: params.skin,
+            collection_ratio: opts.collection_ratio,
+        };
+        let list = NeighborList::build(
+            &parts.held_domain.to_cell()?,
+            &parts.held,
+            &parts.diam,
+            settings,
+        )?;
+        let dtfm = integrate::half_kick_factors(&parts.p, params.dt);
+        let dmin = parts.diam.iter().cloned().fold(f64::INFINITY, f64::min);
+        let mut e = Engine {
+            law: ContactLaw {
+                kn: params.kn,
+                gamma_n: params.gamma_n,
+                limit_damping: params.limit_damping,
+            },
+            pool: pool(opts.threads)?,
+            params,
+            opts,
+            dtfm,
+            p: parts.p,
+            f: parts.f,
+            ids: parts.ids,
+            types: parts.types,
+            diam: parts.diam,
+            dens: parts.dens,
+            orig: parts.orig,
+            image: parts.image,
+            held: parts.held,
+            held_domain: parts.held_domain,
+            domain: parts.domain,
+            barostat: parts.barostat,
+            step: parts.step,
+            virial: parts.virial,
+            mv2: parts.mv2,
+            builds: parts.builds,
+            thermo: parts.thermo,
+            halted: parts.halted,
+            list,
+            codes_table: Vec::new(),
+            shifts: Vec::new(),
+            scratch: ForceScratch::default(),
+            timing: Timing::default(),
+            limit,
+            dmin,
+            last_stats: ForceSums::default(),
+        };
+        debug_assert_eq!(e.f.len(), n);
+        e.refresh_codes()?;
+        Ok(e)
+    }
+
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.p.len()
+    }
+    /// Never true (an engine has particles).
+    pub fn is_empty(&self) -> bool {
+        self.p.is_empty()
+    }
+    /// Current step.
+    pub fn step(&self) -> u64 {
+        self.step
+    }
+    /// The protocol parameters.
+    pub fn params(&self) -> &JamParams {
+        &self.params
+    }
+    /// Engine options.
+    pub fn options(&self) -> &EngineOptions {
+        &self.opts
+    }
+    /// Current box.
+    pub fn domain(&self) -> &Domain<D> {
+        &self.domain
+    }
+    /// Virial of the last force evaluation (LAMMPS order).
+    pub fn virial(&self) -> &[f64; 6] {
+        &self.virial
+    }
+    /// Pressure tensor `W/V` with the current box (LAMMPS order).
+    pub fn pressure(&self) -> [f64; 6] {
+        let inv = 1.0 / self.domain.volume();
+        self.virial.map(|w| w * inv)
+    }
+    /// Kinetic energy per particle after the last full step.
+    pub fn ke_per_particle(&self) -> f64 {
+        0.5 * self.mv2 / self.len() as f64
+    }
+    /// Time spent so far in each part of the step.
+    pub fn timing(&self) -> &Timing {
+        &self.timing
+    }
+    /// Neighbor-list builds so far.
+    pub fn neighbor_builds(&self) -> u64 {
+        self.builds
+    }
+    /// The Δt limits of this packing.
+    pub fn time_step_limit(&self) -> &TimeStepLimit {
+        &self.limit
+    }
+    /// Thermo rows written so far.
+    pub fn thermo_rows(&self) -> &[ThermoRow] {
+        &self.thermo
+    }
+    /// True once the halt test has passed.
+    pub fn halted(&self) -> bool {
+        self.halted
+    }
+
+    /// Forces on the particles in input order (from the last evaluation).
+    pub fn forces(&self) -> Vec<Vector<D>> {
+        let mut out = vec![Vector::<D>::zeros(); self.len()];
+        for (k, &o) in self.orig.iter().enumerate() {
+            out[o as usize] = self.f[k];
+        }
+        out
+    }
+
+    /// Packing fraction `Σ k_d D^d / V`.
+    pub fn phi(&self) -> f64 {
+        let k = crate::psd::unit_diameter_volume(D);
+        self.diam.iter().map(|d| k * d.powi(D as i32)).sum::<f64>() / self.domain.volume()
+    }
+
+    /// The current state as a packing in input order, wrapped into the cell with image flags
+    /// and velocities.
+    pub fn packing(&self) -> Result<Packing<D>> {
+        let cell = self.domain.to_cell()?;
+        let n = self.len();
+        let mut pk = Packing::new(cell.clone(), vec![Vector::<D>::zeros(); n], vec![0.0; n]);
+        let mut vel = vec![Vector::<D>::zeros(); n];
+        let mut img = vec![[0i32; D]; n];
+        for k in 0..n {
+            let o = self.orig[k] as usize;
+            let (w, im) = cell.wrap(&self.p[k].x);
+            pk.positions[o] = w;
+            vel[o] = self.p[k].v;
+            img[o] = std::array::from_fn(|a| self.image[k][a] + im[a]);
+            pk.ids[o] = self.ids[k];
+            pk.types[o] = self.types[k];
+            pk.diameters[o] = self.diam[k];
+            pk.densities[o] = self.dens[k];
+        }
+        pk.velocities = Some(vel);
+        pk.images = Some(img);
+        Ok(pk)
+    }
+
+    /// Wraps positions, optionally re-sorts, and rebuilds the neighbor list.
+    fn rebuild(&mut self, first: bool) -> Result<()> {
+        let t0 = Instant::now();
+        let cell = self.domain.to_cell()?;
+        let red = cell.size_reduced();
+        let m = cell.h_inv() * red.h();
+        let basis: [[i32; D]; D] =
+            std::array::from_fn(|r| std::array::from_fn(|c| m[(r, c)].round() as i32));
+        {
+            let (p, image) = (&mut self.p, &mut self.image);
+            self.pool.install(|| {
+                use rayon::prelude::*;
+                p.par_iter_mut()
+                    .zip(image.par_iter_mut())
+                    .for_each(|(q, im)| {
+                        let (w, t) = red.wrap(&q.x);
+                        if t.iter().any(|&k| k != 0) {
+                            q.x = w;
+                            for (r, v) in im.iter_mut().enumerate() {
+                                *v += (0..D).map(|c| basis[r][c] * t[c]).sum::<i32>();
+                            }
+                        }
+                    })
+            });
+        }
+        if self.opts.sort_every > 0 && (first || self.builds % self.opts.sort_every == 0) {
+            self.sort(&red);
+        }
+        self.held = self.p.iter().map(|q| q.x).collect();
+        self.held_domain = self.domain;
+        let settings = NeighborSettings {
+            skin: self.params.skin,
+            collection_ratio: self.opts.collection_ratio,
+        };
+        let (held, diam) = (&self.held, &self.diam);
+        self.list = self
+            .pool
+            .install(|| NeighborList::build(&cell, held, diam, settings))?;
+        self.builds += 1;
+        self.scratch.invalidate();
+        self.refresh_codes()?;
+        self.timing.neighbor += t0.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    fn refresh_codes(&mut self) -> Result<()> {
+        if self.list.image_codes().is_none() {
+            return Err(Error::Geometry(
+                "a particle left the cell by more than two cell lengths between neighbor builds"
+                    .into(),
+            ));
+        }
+        self.codes_table = (0..NeighborList::<D>::image_code_count())
+            .map(|c| self.list.image_code(c as u8))
+            .collect();
+        self.refresh_shifts();
+        Ok(())
+    }
+
+    fn refresh_shifts(&mut self) {
+        let d = self.domain;
+        self.shifts = self.codes_table.iter().map(|n| d.shift(n)).collect();
+    }
+
+    /// Morton order of the reduced coordinates (10 bits per axis in 3d, 16 in 2d).
+    fn sort(&mut self, red: &crate::cell::Cell<D>) {
+        let bits = if D == 3 { 10 } else { 16 };
+        let scale = (1u64 << bits) as f64;
+        let mut keys: Vec<(u64, u32)> = self
+            .p
+            .iter()
+            .enumerate()
+            .map(|(k, q)| {
+                let s = red.wrapped_reduced(&q.x);
+                let c: [u64; D] =
+                    std::array::from_fn(|a| ((s[a] * scale) as u64).min((1u64 << bits) - 1));
+                let mut key = 0u64;
+                for b in (0..bits).rev() {
+                    for a in (0..D).rev() {
+                        key = (key << 1) | ((c[a] >> b) & 1);
+                    }
+                }
+                (key, k as u32)
+            })
+            .collect();
+        keys.sort_unstable();
+        let order: Vec<usize> = keys.iter().map(|&(_, k)| k as usize).collect();
+        if order.iter().enumerate().all(|(a, &b)| a == b) {
+            return;
+        }
+        fn apply<T: Clone>(v: &mut Vec<T>, order: &[usize]) {
+            *v = order.iter().map(|&i| v[i].clone()).collect();
+        }
+        apply(&mut self.p, &order);
+        apply(&mut self.f, &order);
+        apply(&mut self.dtfm, &order);
+        apply(&mut self.ids, &order);
+        apply(&mut self.types, &order);
+        apply(&mut self.diam, &order);
+        apply(&mut self.dens, &order);
+        apply(&mut self.orig, &order);
+        apply(&mut self.image, &order);
+    }
+
+    fn chunks(&self) -> usize {
+        self.pool.current_num_threads()
+    }
+
+    fn compute_forces(&mut self, stats: bool) {
+        let t0 = Instant::now();
+        let chunks = self.chunks();
+        let codes = self.list.image_codes().expect("codes checked at build");
+        let (law, p, list, shifts, f, scratch) = (
+            &self.law,
+            &self.p,
+            &self.list,
+            &self.shifts,
+            &mut self.f,
+            &mut self.scratch,
+        );
+        let sums = self
+            .pool
+            .install(|| force::compute(law, p, list, codes, shifts, f, scratch, chunks, stats));
+        self.virial = sums.virial;
+        if stats {
+            self.last_stats = sums;
+        }
+        self.timing.pair += t0.elapsed().as_secs_f64();
+    }
+
+    /// Advances one step (`stats`: also gather contact statistics for the blow-up test).
+    pub fn step_once(&mut self, stats: bool) -> Result<()> {
+        self.step += 1;
+        let t0 = Instant::now();
+        let h = self.domain.h();
+        let a: Matrix<D> = h * self.held_domain.h_inv();
+        let lo = Vector::<D>::from_fn(|k, _| self.domain.lo[k]);
+        let lo0 = Vector::<D>::from_fn(|k, _| self.held_domain.lo[k]);
+        let affine = (a, lo - a * lo0);
+        let allowed = self.list.allowed_displacement(&h);
+        let (p, f, dtfm, held, dt) = (&mut self.p, &self.f, &self.dtfm, &self.held, self.params.dt);
+        let worst = self
+            .pool
+            .install(|| integrate::initial(p, f, dtfm, dt, held, &affine));
+        self.timing.integrate += t0.elapsed().as_secs_f64();
+        if !(worst <= allowed * allowed) || allowed == 0.0 {
+            self.rebuild(false)?;
+        }
+        self.compute_forces(stats);
+        let t1 = Instant::now();
+        let (p, f, dtfm) = (&mut self.p, &self.f, &self.dtfm);
+        self.mv2 = self.pool.install(|| integrate::final_kick(p, f, dtfm));
+        let t2 = Instant::now();
+        self.timing.integrate += (t2 - t1).as_secs_f64();
+        if let Some(new) = self.barostat.end_of_step(&self.domain, &self.virial)? {
+            let (p, old) = (&mut self.p, self.domain);
+            self.pool.install(|| remap(p, &old, &new));
+            self.domain = new;
+            self.refresh_shifts();
+        }
+        self.timing.barostat += t2.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    /// Rattler flags (internal order) of the current contact network: the (d+1)-core peel of
+    /// the graph of overlapping pairs.
+    fn rattlers(&self) -> Vec<bool> {
+        let n = self.len();
+        let codes = self.list.image_codes().expect("codes checked at build");
+        let (start, nbr) = self.list.raw();
+        let mut deg = vec![0u32; n];
+        let mut pairs = Vec::new();
+        for i in 0..n {
+            for k in start[i] as usize..start[i + 1] as usize {
+                let j = nbr[k] as usize;
+                let del = self.p[i].x - (self.p[j].x + self.shifts[codes[k] as usize]);
+                let rs = self.p[i].radius + self.p[j].radius;
+                if del.norm_squared() < rs * rs {
+                    deg[i] += 1;
+                    deg[j] += 1;
+                    pairs.push((i as u32, j as u32));
+                }
+            }
+        }
+        let mut adj_start = vec![0usize; n + 1];
+        for &(i, j) in &pairs {
+            adj_start[i as usize + 1] += 1;
+            adj_start[j as usize + 1] += 1;
+        }
+        for i in 0..n {
+            adj_start[i + 1] += adj_start[i];
+        }
+        let mut fill = adj_start.clone();
+        let mut adj = vec![0u32; adj_start[n]];
+        for &(i, j) in &pairs {
+            adj[fill[i as usize]] = j;
+            fill[i as usize] += 1;
+            adj[fill[j as usize]] = i;
+            fill[j as usize] += 1;
+        }
+        let zmin = (D + 1) as u32;
+        let mut rattler = vec![false; n];
+        let mut work: Vec<usize> = (0..n).filter(|&i| deg[i] < zmin).collect();
+        for &i in &work {
+            rattler[i] = true;
+        }
+        while let Some(i) = work.pop() {
+            for &j in &adj[adj_start[i]..adj_start[i + 1]] {
+                let j = j as usize;
+                if !rattler[j] {
+                    deg[j] -= 1;
+                    if deg[j] < zmin {
+                        rattler[j] = true;
+                        work.push(j);
+                    }
+                }
+            }
+        }
+        rattler
+    }
+
+    fn kinetic(&self) -> KineticEnergy {
+        let n = self.len();
+        let mut ke = KineticEnergy {
+            per_particle: 0.5 * self.mv2 / n as f64,
+            ..Default::default()
+        };
+        if self.params.halt_ke == HaltKe::Backbone {
+            let r = self.rattlers();
+            let nr = r.iter().filter(|&&b| b).count();
+            let sum: f64 = self
+                .p
+                .iter()
+                .zip(&r)
+                .filter(|(_, &b)| !b)
+                .map(|(q, _)| 0.5 * q.mass * q.v.norm_squared())
+                .sum();
+            ke.backbone = sum / ((n - nr).max(1)) as f64;
+            ke.rattlers = nr;
+        }
+        ke
+    }
+
+    fn thermo_row(&self, ke: &KineticEnergy) -> ThermoRow {
+        let p = self.pressure();
+        ThermoRow {
+            step: self.step,
+            ke: ke.per_particle,
+            pressure: p,
+            phi: self.phi(),
+            lengths: (0..D).map(|a| self.domain.prd(a)).collect(),
+            tilts: if D == 2 {
+                vec![self.domain.tilt[0]]
+            } else {
+                self.domain.tilt.to_vec()
+            },
+            okp: halt::pressure_ok::<D>(&p, self.params.pressure, self.params.tol_p),
+            backbone: (self.params.halt_ke == HaltKe::Backbone)
+                .then_some((ke.backbone, ke.rattlers)),
+        }
+    }
+
+    /// Stops with a clear error when the state has left the integrator's domain of validity.
+    fn check_blow_up(&self, ke: &KineticEnergy) -> Result<()> {
+        let bad = |what: &str| {
+            Err(Error::Unstable(format!(
+                "the run blew up at step {}: {what}. The last good checkpoint (if any) is kept; \
+                 Δt = {} against the stable limit {:.4} (critical {:.4}) of this packing",
+                self.step, self.params.dt, self.limit.safe, self.limit.critical
+            )))
+        };
+        if !self.mv2.is_finite() || self.virial.iter().any(|w| !w.is_finite()) {
+            return bad("kinetic energy or virial is not finite");
+        }
+        if self
+            .domain
+            .lo
+            .iter()
+            .chain(&self.domain.hi)
+            .chain(&self.domain.tilt)
+            .any(|v| !v.is_finite())
+            || (0..D).any(|a| self.domain.prd(a) <= 0.0)
+        {
+            return bad("the box is no longer a box");
+        }
+        let frac = self.opts.overlap_fraction;
+        if self.last_stats.max_overlap > frac {
+            return bad(&format!(
+                "an overlap reached {:.3} of the smaller diameter (limit {frac})",
+                self.last_stats.max_overlap
+            ));
+        }
+        let e_lim = 0.5 * self.params.kn * (frac * self.dmin).powi(2);
+        if ke.per_particle > e_lim {
+            return bad(&format!(
+                "kinetic energy per particle {:.4e} exceeds ½k_n({frac}·D_min)² = {e_lim:.4e}, \
+                 enough to drive overlaps of {frac} of the smallest diameter",
+                ke.per_particle
+            ));
+        }
+        Ok(())
+    }
+
+    /// Runs until the halt test passes or `max_steps` is reached, reporting to `obs`.
+    pub fn run(&mut self, obs: &mut dyn Observer<D>) -> Result<RunSummary> {
+        let start = Instant::now();
+        let k = self.params.halt_every;
+        let thermo_every = self.params.thermo_every;
+        let dump_every = self.params.dump_every;
+        if self.step == 0 && self.thermo.is_empty() {
+            let ke = self.kinetic();
+            let row = self.thermo_row(&ke);
+            obs.thermo(&row)?;
+            self.thermo.push(row);
+            if dump_every > 0 {
+                obs.dump(self)?;
+            }
+        }
+        while !self.halted && self.step < self.params.max_steps {
+            let next = self.step + 1;
+            let check = next % k == 0;
+            self.step_once(check)?;
+            let t0 = Instant::now();
+            let last = self.step >= self.params.max_steps;
+            let mut ke = None;
+            if check {
+                let e = self.kinetic();
+                self.check_blow_up(&e)?;
+                let p = self.pressure();
+                self.halted = halt::done::<D>(&self.params, &p, &e, self.len());
+                obs.progress(&Progress {
+                    step: self.step,
+                    max_steps: self.params.max_steps,
+                    ke: e.per_particle,
+                    pressure_error: halt::pressure_error::<D>(&p, self.params.pressure),
+                    phi: self.phi(),
+                    wall: start.elapsed(),
+                });
+                ke = Some(e);
+            }
+            let done = self.halted || last;
+            if self.step % thermo_every == 0 || done {
+                let e = ke.unwrap_or_else(|| self.kinetic());
+                let row = self.thermo_row(&e);
+                obs.thermo(&row)?;
+                self.thermo.push(row);
+            }
+            if dump_every > 0 && (self.step % dump_every == 0 || done) {
+                obs.dump(self)?;
+            }
+            if check {
+                obs.checkpoint(self)?;
+            }
+            self.timing.other += t0.elapsed().as_secs_f64();
+        }
+        let ke = self.kinetic();
+        Ok(RunSummary {
+            halted: self.halted,
+            steps: self.step,
+            final_row: self
+                .thermo
+                .last()
+                .cloned()
+                .unwrap_or_else(|| self.thermo_row(&ke)),
+            neighbor_builds: self.builds,
+            timing: self.timing,
+            wall: start.elapsed().as_secs_f64(),
+            dt_limit: self.limit.safe,
+        })
+    }
+
+    /// Runs exactly `steps` more steps with no halt test or output (benchmarks, trajectories).
+    pub fn advance(&mut self, steps: u64) -> Result<()> {
+        for _ in 0..steps {
+            self.step_once(false)?;
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,75 @@
+//! Velocity Verlet exactly as LAMMPS `fix nve/sphere` performs it, minus the rotations.
+//!
+//! Each step is `initial_integrate` (half-kick `v += (Δt/2) f/m`, then drift `x += Δt v`), the
+//! force evaluation, and `final_integrate` (half-kick with the new forces). `fix nve/sphere`
+//! also integrates the angular velocity with the torques; frictionless contacts exert no torque,
+//! so the spins stay at their initial values and play no part in the forces: the engine carries
+//! no rotational state at all. `Δt/(2m)` is formed as LAMMPS forms it (`dtf / rmass`).
+
+use rayon::prelude::*;
+
+use crate::cell::Vector;
+use crate::dem::force::Particle;
+
+const CHUNK: usize = 2048;
+
+/// `dtf / m` for every particle, with `dtf = Δt/2` (LJ units, `ftm2v = 1`).
+pub fn half_kick_factors<const D: usize>(p: &[Particle<D>], dt: f64) -> Vec<f64> {
+    let dtf = 0.5 * dt;
+    p.iter().map(|q| dtf / q.mass).collect()
+}
+
+/// Half-kick and drift. Returns the largest squared non-affine displacement since the last
+/// neighbor build, `|x − (A x₀ + b)|²`, where `A x₀ + b` is where the box deformation alone
+/// would have carried the position `x₀` held at the build (the rebuild test, fused here).
+pub fn initial<const D: usize>(
+    p: &mut [Particle<D>],
+    f: &[Vector<D>],
+    dtfm: &[f64],
+    dt: f64,
+    held: &[Vector<D>],
+    affine: &(crate::cell::Matrix<D>, Vector<D>),
+) -> f64 {
+    let (a, b) = affine;
+    p.par_chunks_mut(CHUNK)
+        .zip(f.par_chunks(CHUNK))
+        .zip(dtfm.par_chunks(CHUNK))
+        .zip(held.par_chunks(CHUNK))
+        .map(|(((p, f), m), h)| {
+            let mut worst = 0.0f64;
+            for k in 0..p.len() {
+                let q = &mut p[k];
+                for c in 0..D {
+                    q.v[c] += m[k] * f[k][c];
+                }
+                for c in 0..D {
+                    q.x[c] += dt * q.v[c];
+                }
+                let u = q.x - (a * h[k] + b);
+                worst = worst.max(u.norm_squared());
+            }
+            worst
+        })
+        .reduce(|| 0.0, f64::max)
+}
+
+/// Second half-kick. Returns `Σ m v²` (twice the kinetic energy) after the kick.
+pub fn final_kick<const D: usize>(p: &mut [Particle<D>], f: &[Vector<D>], dtfm: &[f64]) -> f64 {
+    p.par_chunks_mut(CHUNK)
+        .zip(f.par_chunks(CHUNK))
+        .zip(dtfm.par_chunks(CHUNK))
+        .map(|((p, f), m)| {
+            let mut mv2 = 0.0;
+            for k in 0..p.len() {
+                let q = &mut p[k];
+                for c in 0..D {
+                    q.v[c] += m[k] * f[k][c];
+                }
+                mv2 += q.mass * q.v.norm_squared();
+            }
+            mv2
+        })
+        .collect::<Vec<f64>>()
+        .iter()
+        .sum()
+}
