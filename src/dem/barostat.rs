@@ -83,10 +83,17 @@ pub struct Rates {
 impl<const D: usize> Barostat<D> {
     /// A barostat for `params`, starting from box `start`.
     pub fn new(kind: BarostatKind, params: &JamParams, start: Domain<D>) -> Self {
+        let gain = 1.0 / (params.tau * params.pressure);
+        // the ≥ 2024 deck passes the gain as `${gain}`, an equal-style variable that LAMMPS
+        // substitutes as text with 15 significant digits
+        let gain = match kind {
+            BarostatKind::DeformPressure => format!("{gain:.14e}").parse().unwrap_or(gain),
+            _ => gain,
+        };
         Barostat {
             kind,
             pa: params.pressure,
-            gain: 1.0 / (params.tau * params.pressure),
+            gain,
             rate_max: params.rate_max,
             dt: params.dt,
             tau: params.tau,
@@ -263,13 +270,19 @@ pub fn remap<const D: usize>(
     x: &mut [crate::dem::force::Particle<D>],
     old: &Domain<D>,
     new: &Domain<D>,
+    parallel: bool,
 ) {
     use rayon::prelude::*;
     let hinv = old.h_inv();
-    x.par_chunks_mut(2048).for_each(|c| {
+    let body = |c: &mut [crate::dem::force::Particle<D>]| {
         for q in c {
             let l = old.x2lamda(&hinv, &q.x);
             q.x = new.lamda2x(&l);
         }
-    });
+    };
+    if parallel {
+        x.par_chunks_mut(2048).for_each(body);
+    } else {
+        body(x);
+    }
 }

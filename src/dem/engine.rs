@@ -92,27 +92,35 @@ pub struct ThermoRow {
 }
 
 impl ThermoRow {
-    /// Column names, as the decks' `thermo_style` names them.
+    /// Column names, as LAMMPS heads the thermo output of our decks (`lammps_inputs/`).
     pub fn columns(dim: usize, backbone: bool) -> Vec<String> {
         let mut c = vec!["Step".to_string(), "v_keatom".into()];
         if backbone {
             c.push("v_kebbN".into());
             c.push("c_rh".into());
         }
-        for k in 1..=if dim == 3 { 6 } else { 4 } {
-            c.push(format!("c_P[{k}]"));
-        }
-        if dim == 2 {
-            c.push("c_P".into());
+        for k in Self::pressure_slots(dim) {
+            c.push(format!("c_P[{}]", k + 1));
         }
         c.push("v_phi".into());
-        if dim == 2 {
-            c.extend(["Lx", "Ly", "Xy"].map(String::from));
-        } else {
-            c.extend(["Xy", "Xz", "Yz"].map(String::from));
-        }
+        c.extend(["Lx", "Ly", "Lz"].iter().take(dim).map(|s| s.to_string()));
+        c.extend(
+            ["Xy", "Xz", "Yz"]
+                .iter()
+                .take(if dim == 3 { 3 } else { 1 })
+                .map(|s| s.to_string()),
+        );
         c.push("v_okp".into());
         c
+    }
+
+    /// Pressure components a `dim`-dimensional deck reports (LAMMPS indices − 1).
+    pub fn pressure_slots(dim: usize) -> Vec<usize> {
+        if dim == 3 {
+            vec![0, 1, 2, 3, 4, 5]
+        } else {
+            vec![0, 1, 3]
+        }
     }
 
     /// Values in the order of [`ThermoRow::columns`].
@@ -122,18 +130,12 @@ impl ThermoRow {
             v.push(k);
             v.push(n as f64);
         }
-        let np = if dim == 3 { 6 } else { 4 };
-        v.extend_from_slice(&self.pressure[..np]);
-        if dim == 2 {
-            v.push(0.5 * (self.pressure[0] + self.pressure[1]));
+        for k in Self::pressure_slots(dim) {
+            v.push(self.pressure[k]);
         }
         v.push(self.phi);
-        if dim == 2 {
-            v.extend_from_slice(&self.lengths);
-            v.push(self.tilts[0]);
-        } else {
-            v.extend_from_slice(&self.tilts);
-        }
+        v.extend_from_slice(&self.lengths);
+        v.extend_from_slice(&self.tilts);
         v.push(if self.okp { 1.0 } else { 0.0 });
         v
     }
@@ -346,7 +348,8 @@ impl<const D: usize> Engine<D> {
         };
         e.rebuild(true)?;
         e.compute_forces(true);
-        e.mv2 = e.p.iter().map(|q| q.mass * q.v.norm_squared()).sum();
+        let zero = vec![Vector::<D>::zeros(); e.len()];
+        e.mv2 = integrate::final_kick(&mut e.p, &zero, &e.dtfm, false);
         Ok(e)
     }
 
@@ -619,6 +622,10 @@ impl<const D: usize> Engine<D> {
         self.pool.current_num_threads()
     }
 
+    fn parallel(&self) -> bool {
+        self.chunks() > 1
+    }
+
     fn compute_forces(&mut self, stats: bool) {
         let t0 = Instant::now();
         let chunks = self.chunks();
@@ -651,10 +658,14 @@ impl<const D: usize> Engine<D> {
         let lo0 = Vector::<D>::from_fn(|k, _| self.held_domain.lo[k]);
         let affine = (a, lo - a * lo0);
         let allowed = self.list.allowed_displacement(&h);
+        let par = self.parallel();
         let (p, f, dtfm, held, dt) = (&mut self.p, &self.f, &self.dtfm, &self.held, self.params.dt);
-        let worst = self
-            .pool
-            .install(|| integrate::initial(p, f, dtfm, dt, held, &affine));
+        let worst = if par {
+            self.pool
+                .install(|| integrate::initial(p, f, dtfm, dt, held, &affine, true))
+        } else {
+            integrate::initial(p, f, dtfm, dt, held, &affine, false)
+        };
         self.timing.integrate += t0.elapsed().as_secs_f64();
         if !(worst <= allowed * allowed) || allowed == 0.0 {
             self.rebuild(false)?;
@@ -662,12 +673,21 @@ impl<const D: usize> Engine<D> {
         self.compute_forces(stats);
         let t1 = Instant::now();
         let (p, f, dtfm) = (&mut self.p, &self.f, &self.dtfm);
-        self.mv2 = self.pool.install(|| integrate::final_kick(p, f, dtfm));
+        self.mv2 = if par {
+            self.pool
+                .install(|| integrate::final_kick(p, f, dtfm, true))
+        } else {
+            integrate::final_kick(p, f, dtfm, false)
+        };
         let t2 = Instant::now();
         self.timing.integrate += (t2 - t1).as_secs_f64();
         if let Some(new) = self.barostat.end_of_step(&self.domain, &self.virial)? {
             let (p, old) = (&mut self.p, self.domain);
-            self.pool.install(|| remap(p, &old, &new));
+            if par {
+                self.pool.install(|| remap(p, &old, &new, true));
+            } else {
+                remap(p, &old, &new, false);
+            }
             self.domain = new;
             self.refresh_shifts();
         }

@@ -29,46 +29,67 @@ pub fn initial<const D: usize>(
     dt: f64,
     held: &[Vector<D>],
     affine: &(crate::cell::Matrix<D>, Vector<D>),
+    parallel: bool,
 ) -> f64 {
     let (a, b) = affine;
+    let body = |p: &mut [Particle<D>], f: &[Vector<D>], m: &[f64], h: &[Vector<D>]| {
+        let mut worst = 0.0f64;
+        for k in 0..p.len() {
+            let q = &mut p[k];
+            for c in 0..D {
+                q.v[c] += m[k] * f[k][c];
+            }
+            for c in 0..D {
+                q.x[c] += dt * q.v[c];
+            }
+            let u = q.x - (a * h[k] + b);
+            worst = worst.max(u.norm_squared());
+        }
+        worst
+    };
+    if !parallel {
+        return body(p, f, dtfm, held);
+    }
     p.par_chunks_mut(CHUNK)
         .zip(f.par_chunks(CHUNK))
         .zip(dtfm.par_chunks(CHUNK))
         .zip(held.par_chunks(CHUNK))
-        .map(|(((p, f), m), h)| {
-            let mut worst = 0.0f64;
-            for k in 0..p.len() {
-                let q = &mut p[k];
-                for c in 0..D {
-                    q.v[c] += m[k] * f[k][c];
-                }
-                for c in 0..D {
-                    q.x[c] += dt * q.v[c];
-                }
-                let u = q.x - (a * h[k] + b);
-                worst = worst.max(u.norm_squared());
-            }
-            worst
-        })
+        .map(|(((p, f), m), h)| body(p, f, m, h))
         .reduce(|| 0.0, f64::max)
 }
 
 /// Second half-kick. Returns `Σ m v²` (twice the kinetic energy) after the kick.
-pub fn final_kick<const D: usize>(p: &mut [Particle<D>], f: &[Vector<D>], dtfm: &[f64]) -> f64 {
+/// The sum is formed per block of 2048 particles, then over blocks, in either mode, so serial
+/// and parallel runs agree bit for bit.
+pub fn final_kick<const D: usize>(
+    p: &mut [Particle<D>],
+    f: &[Vector<D>],
+    dtfm: &[f64],
+    parallel: bool,
+) -> f64 {
+    let body = |p: &mut [Particle<D>], f: &[Vector<D>], m: &[f64]| {
+        let mut mv2 = 0.0;
+        for k in 0..p.len() {
+            let q = &mut p[k];
+            for c in 0..D {
+                q.v[c] += m[k] * f[k][c];
+            }
+            mv2 += q.mass * q.v.norm_squared();
+        }
+        mv2
+    };
+    if !parallel {
+        return p
+            .chunks_mut(CHUNK)
+            .zip(f.chunks(CHUNK))
+            .zip(dtfm.chunks(CHUNK))
+            .map(|((p, f), m)| body(p, f, m))
+            .sum();
+    }
     p.par_chunks_mut(CHUNK)
         .zip(f.par_chunks(CHUNK))
         .zip(dtfm.par_chunks(CHUNK))
-        .map(|((p, f), m)| {
-            let mut mv2 = 0.0;
-            for k in 0..p.len() {
-                let q = &mut p[k];
-                for c in 0..D {
-                    q.v[c] += m[k] * f[k][c];
-                }
-                mv2 += q.mass * q.v.norm_squared();
-            }
-            mv2
-        })
+        .map(|((p, f), m)| body(p, f, m))
         .collect::<Vec<f64>>()
         .iter()
         .sum()
