@@ -41,6 +41,7 @@ struct Header<const D: usize> {
     held_domain: Domain<D>,
     barostat: Barostat<D>,
     thermo: Vec<ThermoRow>,
+    limits: (f64, f64),
     meta: serde_json::Value,
 }
 
@@ -64,6 +65,7 @@ pub(crate) struct Parts<const D: usize> {
     pub builds: u64,
     pub thermo: Vec<ThermoRow>,
     pub halted: bool,
+    pub limits: (f64, f64),
 }
 
 fn fnv1a(bytes: &[u8]) -> u64 {
@@ -149,6 +151,7 @@ pub fn save<const D: usize>(
         held_domain: engine.held_domain,
         barostat: engine.barostat.clone(),
         thermo: engine.thermo.clone(),
+        limits: engine.limits,
         meta,
     };
     let json = serde_json::to_vec(&header).map_err(|e| Error::External(e.to_string()))?;
@@ -305,6 +308,7 @@ pub fn load<const D: usize>(
         builds: header.builds,
         thermo: header.thermo,
         halted: header.halted,
+        limits: header.limits,
     };
     Ok((Engine::restore(header.params, options, parts)?, header.meta))
 }

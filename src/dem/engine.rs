@@ -225,6 +225,8 @@ pub struct Engine<const D: usize> {
     limit: TimeStepLimit,
     dmin: f64,
     last_stats: ForceSums,
+    /// Blow-up limits: overlap fraction and KE per particle (never below what the input had).
+    pub(crate) limits: (f64, f64),
 }
 
 /// LAMMPS's sphere mass from a diameter and density (`atom_style sphere`, also in 2d).
@@ -344,12 +346,19 @@ impl<const D: usize> Engine<D> {
                 .cloned()
                 .fold(f64::INFINITY, f64::min),
             last_stats: ForceSums::default(),
+            limits: (0.0, 0.0),
             p,
         };
         e.rebuild(true)?;
         e.compute_forces(true);
+        let frac = opts.overlap_fraction;
+        let e_lim = 0.5 * params.kn * (frac * e.dmin).powi(2);
         let zero = vec![Vector::<D>::zeros(); e.len()];
         e.mv2 = integrate::final_kick(&mut e.p, &zero, &e.dtfm, false);
+        e.limits = (
+            frac.max(1.5 * e.last_stats.max_overlap),
+            e_lim.max(4.0 * e.ke_per_particle()),
+        );
         Ok(e)
     }
 
@@ -375,7 +384,9 @@ impl<const D: usize> Engine<D> {
         )?;
         let dtfm = integrate::half_kick_factors(&parts.p, params.dt);
         let dmin = parts.diam.iter().cloned().fold(f64::INFINITY, f64::min);
+        let limits = parts.limits;
         let mut e = Engine {
+            limits,
             law: ContactLaw {
                 kn: params.kn,
                 gamma_n: params.gamma_n,
@@ -816,18 +827,18 @@ impl<const D: usize> Engine<D> {
         {
             return bad("the box is no longer a box");
         }
-        let frac = self.opts.overlap_fraction;
+        let (frac, e_lim) = self.limits;
         if self.last_stats.max_overlap > frac {
             return bad(&format!(
-                "an overlap reached {:.3} of the smaller diameter (limit {frac})",
+                "an overlap reached {:.3} of the smaller diameter (limit {frac:.3}, see \
+                 --overlap-fraction)",
                 self.last_stats.max_overlap
             ));
         }
-        let e_lim = 0.5 * self.params.kn * (frac * self.dmin).powi(2);
         if ke.per_particle > e_lim {
             return bad(&format!(
-                "kinetic energy per particle {:.4e} exceeds ½k_n({frac}·D_min)² = {e_lim:.4e}, \
-                 enough to drive overlaps of {frac} of the smallest diameter",
+                "kinetic energy per particle {:.4e} exceeds {e_lim:.4e}, enough to drive overlaps \
+                 of {frac:.3} of the smallest diameter (½k_n(f·D_min)²)",
                 ke.per_particle
             ));
         }
