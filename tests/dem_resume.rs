@@ -1,0 +1,83 @@
+//! `powerjam jam` killed with SIGKILL and resumed ends in the same state, bit for bit, as a run
+//! that was never interrupted; the command-line engine refuses an unstable Δt.
+
+#[path = "common/dem.rs"]
+mod dem_common;
+
+use std::path::Path;
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+fn jam(data: &Path, out: &Path, extra: &[&str]) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_powerjam"));
+    c.arg("jam")
+        .arg(data)
+        .arg("-o")
+        .arg(out)
+        .args([
+            "--max-steps",
+            "40000",
+            "--thermo-every",
+            "2000",
+            "--dump-every",
+            "5000",
+            "--checkpoint-every",
+            "0.2",
+        ])
+        .args(extra)
+        .env("POWERJAM_NO_PROGRESS", "1");
+    c
+}
+
+#[test]
+fn killed_and_resumed_equals_uninterrupted() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("in.data");
+    let pk = dem_common::dilute::<3>(31, 1200, 3.0, 5.0, 0.25);
+    powerjam::lammps::data::write_data(&data, &pk, "resume test").unwrap();
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    let st = jam(&data, &a, &[]).status().unwrap();
+    assert!(st.success());
+
+    let mut child = jam(&data, &b, &[]).spawn().unwrap();
+    let t0 = Instant::now();
+    let ckpt = b.join("checkpoint.bin");
+    let mut killed = false;
+    while t0.elapsed() < Duration::from_secs(60) {
+        if ckpt.is_file() {
+            std::thread::sleep(Duration::from_millis(250));
+            if child.try_wait().unwrap().is_none() {
+                child.kill().unwrap(); // SIGKILL
+                killed = true;
+            }
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child.wait().unwrap();
+    assert!(killed, "the run finished before it could be killed; make it longer");
+    assert!(!b.join("final.data").exists(), "a killed run leaves no final state");
+    let st = jam(&data, &b, &["--resume"]).status().unwrap();
+    assert!(st.success());
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(b.join("summary.json")).unwrap()).unwrap();
+    assert!(summary["resumed_from_step"].as_u64().unwrap() > 0);
+    for f in ["final.data", "final.dump", "thermo.csv", "traj.dump"] {
+        let (x, y) = (std::fs::read(a.join(f)).unwrap(), std::fs::read(b.join(f)).unwrap());
+        assert!(x == y, "{f} differs between the uninterrupted and the resumed run");
+    }
+}
+
+#[test]
+fn the_command_line_refuses_an_unstable_time_step() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("in.data");
+    let pk = dem_common::dilute::<2>(32, 200, 2.5, 3.0, 0.2);
+    powerjam::lammps::data::write_data(&data, &pk, "dt test").unwrap();
+    let out = jam(&data, &dir.path().join("o"), &["--dt", "0.6", "--tau", "1e6"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--dt 0.6") && err.contains("critical"), "{err}");
+}
