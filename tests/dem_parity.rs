@@ -1,5 +1,6 @@
-//! The native engine against Debian's LAMMPS (29Sep2021) on the same data files: forces and
-//! pressure at step 0, fixed-box and deform-variable trajectories.
+//! The native engine against LAMMPS on the same data files: forces and pressure at step 0 and
+//! 1000-step trajectories with a fixed box and the deform-variable barostat against Debian's
+//! LAMMPS (29Sep2021), and with the deform-pressure barostat against LAMMPS ≥ 2024.
 
 #[path = "common/dem.rs"]
 mod dem_common;
@@ -20,15 +21,20 @@ fn params(dim: usize) -> JamParams {
 fn lammps<const D: usize>(
     packing: &Packing<D>,
     params: &JamParams,
-    deform: bool,
+    baro: Barostat,
     steps: u64,
     every: u64,
 ) -> (Vec<Frame>, Vec<Vec<f64>>) {
     let dir = tempfile::tempdir().unwrap();
     write_input(dir.path(), packing);
     let dmax = packing.diameters.iter().cloned().fold(0.0, f64::max);
-    let deck = deck(D, params, dmax, deform, steps, every);
-    let out = lmp2021().run(&deck, dir.path(), &[], 1).unwrap();
+    let deck = deck_for(D, params, dmax, baro, steps, every);
+    let lmp = if baro == Barostat::Pressure {
+        lmp2024()
+    } else {
+        lmp2021()
+    };
+    let out = lmp.run(&deck, dir.path(), &[], 1).unwrap();
     let frames = read_frames(&dir.path().join("out.dump"));
     (frames, out.thermo[0].rows.clone())
 }
@@ -57,7 +63,7 @@ fn step0<const D: usize>(seed: u64, n: usize, lambda: f64, phi: f64) {
         ..Default::default()
     };
     let e = Engine::new(&pk, &prm, &opts).unwrap();
-    let (frames, thermo) = lammps(&pk, &prm, false, 0, 1);
+    let (frames, thermo) = lammps(&pk, &prm, Barostat::Fixed, 0, 1);
     let ferr = force_error(&e.forces(), &frames[0], &pk.ids);
     let p = e.pressure();
     let lp = &thermo[0];
@@ -103,8 +109,12 @@ fn trajectory<const D: usize>(
     };
     let mut e = Engine::new(pk, prm, &opts).unwrap();
     e.advance(steps).unwrap();
-    let deform = kind == BarostatKind::DeformVariable;
-    let (frames, thermo) = lammps(pk, prm, deform, steps, steps);
+    let baro = match kind {
+        BarostatKind::None => Barostat::Fixed,
+        BarostatKind::DeformVariable => Barostat::Variable,
+        BarostatKind::DeformPressure => Barostat::Pressure,
+    };
+    let (frames, thermo) = lammps(pk, prm, baro, steps, steps);
     let last = frames.last().unwrap();
     assert_eq!(last.step, steps);
     let ours = e.packing().unwrap();
@@ -150,7 +160,11 @@ fn trajectory<const D: usize>(
 fn trajectories<const D: usize>(seed: u64, n: usize, lambda: f64, phi: f64) {
     let prm = params(D);
     let pk = squeezed::<D>(seed, n, lambda, phi, 0.05);
-    for kind in [BarostatKind::None, BarostatKind::DeformVariable] {
+    for kind in [
+        BarostatKind::None,
+        BarostatKind::DeformVariable,
+        BarostatKind::DeformPressure,
+    ] {
         let (pe, be, pr) = trajectory(&pk, &prm, kind, 1000);
         eprintln!(
             "{D}d λ={lambda} N={} {}: 1000 steps, position error {pe:.3e}, box error {be:.3e}, \

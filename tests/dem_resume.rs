@@ -55,16 +55,28 @@ fn killed_and_resumed_equals_uninterrupted() {
         std::thread::sleep(Duration::from_millis(20));
     }
     child.wait().unwrap();
-    assert!(killed, "the run finished before it could be killed; make it longer");
-    assert!(!b.join("final.data").exists(), "a killed run leaves no final state");
+    assert!(
+        killed,
+        "the run finished before it could be killed; make it longer"
+    );
+    assert!(
+        !b.join("final.data").exists(),
+        "a killed run leaves no final state"
+    );
     let st = jam(&data, &b, &["--resume"]).status().unwrap();
     assert!(st.success());
     let summary: serde_json::Value =
         serde_json::from_slice(&std::fs::read(b.join("summary.json")).unwrap()).unwrap();
     assert!(summary["resumed_from_step"].as_u64().unwrap() > 0);
     for f in ["final.data", "final.dump", "thermo.csv", "traj.dump"] {
-        let (x, y) = (std::fs::read(a.join(f)).unwrap(), std::fs::read(b.join(f)).unwrap());
-        assert!(x == y, "{f} differs between the uninterrupted and the resumed run");
+        let (x, y) = (
+            std::fs::read(a.join(f)).unwrap(),
+            std::fs::read(b.join(f)).unwrap(),
+        );
+        assert!(
+            x == y,
+            "{f} differs between the uninterrupted and the resumed run"
+        );
     }
 }
 
@@ -74,10 +86,17 @@ fn the_command_line_refuses_an_unstable_time_step() {
     let data = dir.path().join("in.data");
     let pk = dem_common::dilute::<2>(32, 200, 2.5, 3.0, 0.2);
     powerjam::lammps::data::write_data(&data, &pk, "dt test").unwrap();
-    let out = jam(&data, &dir.path().join("o"), &["--dt", "0.6", "--tau", "1e6"])
-        .output()
-        .unwrap();
+    let out = jam(
+        &data,
+        &dir.path().join("o"),
+        &["--dt", "0.6", "--tau", "1e6"],
+    )
+    .output()
+    .unwrap();
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("--dt 0.6") && err.contains("critical"), "{err}");
+    assert!(
+        err.contains("--dt 0.6") && err.contains("critical"),
+        "{err}"
+    );
 }

@@ -64,6 +64,12 @@ pub fn lmp2021() -> Lammps {
         .unwrap_or_else(|e| panic!("these tests run LAMMPS 29Sep2021 as the reference engine: {e}"))
 }
 
+/// LAMMPS ≥ 2024 (the PyPI wheel), or a panic saying how to install it.
+pub fn lmp2024() -> Lammps {
+    Lammps::find(Target::Lammps2024)
+        .unwrap_or_else(|e| panic!("these tests run LAMMPS >= 2024 as the reference engine: {e}"))
+}
+
 /// `neigh_modify collection/interval` bounds for diameters up to `dmax` (ratio 2).
 pub fn collections(dmax: f64) -> String {
     let mut b = Vec::new();
@@ -87,6 +93,34 @@ pub fn deck(
     steps: u64,
     every: u64,
 ) -> String {
+    let baro = if deform {
+        Barostat::Variable
+    } else {
+        Barostat::Fixed
+    };
+    deck_for(dim, params, dmax, baro, steps, every)
+}
+
+/// Box control of a test deck.
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
+pub enum Barostat {
+    Fixed,
+    /// `fix deform` variables (2021).
+    Variable,
+    /// `fix deform/pressure` (≥ 2024).
+    Pressure,
+}
+
+/// [`deck`] with any box control.
+pub fn deck_for(
+    dim: usize,
+    params: &JamParams,
+    dmax: f64,
+    baro: Barostat,
+    steps: u64,
+    every: u64,
+) -> String {
+    let deform = baro == Barostat::Variable;
     let mut s = String::new();
     let f = powerjam::output::fmt_f64;
     s += &format!(
@@ -155,6 +189,28 @@ pub fn deck(
         s += &format!(
             "fix 3 all deform 1{args} remap x{}\n",
             if dim == 3 { " flip no" } else { "" }
+        );
+    }
+    if baro == Barostat::Pressure {
+        let mut args = String::new();
+        for a in ["x", "y", "z"].iter().take(dim) {
+            args += &format!(" {a} pressure ${{pa}} ${{gain}}");
+        }
+        let tilts: &[&str] = if dim == 3 {
+            &["xy", "xz", "yz"]
+        } else {
+            &["xy"]
+        };
+        for t in tilts {
+            args += &format!(" {t} pressure 0.0 ${{gain}}");
+        }
+        s += &format!(
+            "variable pa index {}\nvariable tau index {}\nvariable gain equal 1.0/(${{tau}}*${{pa}})\n\
+             fix 3 all deform/pressure 1{args} max/rate {} normalize/pressure no remap x flip no units box\n\
+             fix_modify 3 press P\n",
+            f(params.pressure),
+            f(params.tau),
+            f(params.rate_max)
         );
     }
     s += "thermo_style custom step c_P[1] c_P[2] c_P[3] c_P[4] c_P[5] c_P[6] lx ly lz xy xz yz\n\
