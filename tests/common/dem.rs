@@ -293,3 +293,46 @@ pub fn read_frames(path: &Path) -> Vec<Frame> {
 pub fn write_input<const D: usize>(dir: &Path, p: &Packing<D>) {
     powerjam::lammps::data::write_data(&dir.join("data.in"), p, "powerjam dem test").unwrap();
 }
+
+/// Rattler fraction φ_R and mean contact number of the non-rattlers Z_NR of a packing:
+/// contacts are strict overlaps, rattlers the complement of the (d+1)-core.
+pub fn network<const D: usize>(p: &Packing<D>) -> (f64, f64) {
+    use powerjam::neighbor::{NeighborList, NeighborSettings};
+    let s = NeighborSettings {
+        skin: 0.0,
+        collection_ratio: 2.0,
+    };
+    let nl = NeighborList::build(&p.cell, &p.positions, &p.diameters, s).unwrap();
+    let n = p.len();
+    let mut adj = vec![Vec::new(); n];
+    for (i, j) in nl.pairs() {
+        let d = p
+            .cell
+            .minimum_image(&(p.positions[i] - p.positions[j]))
+            .norm();
+        if d < 0.5 * (p.diameters[i] + p.diameters[j]) {
+            adj[i].push(j);
+            adj[j].push(i);
+        }
+    }
+    let mut deg: Vec<usize> = adj.iter().map(|a| a.len()).collect();
+    let mut rattler = vec![false; n];
+    let mut work: Vec<usize> = (0..n).filter(|&i| deg[i] < D + 1).collect();
+    for &i in &work {
+        rattler[i] = true;
+    }
+    while let Some(i) = work.pop() {
+        for &j in &adj[i] {
+            if !rattler[j] {
+                deg[j] -= 1;
+                if deg[j] < D + 1 {
+                    rattler[j] = true;
+                    work.push(j);
+                }
+            }
+        }
+    }
+    let nr = rattler.iter().filter(|&&r| r).count();
+    let z: usize = (0..n).filter(|&i| !rattler[i]).map(|i| deg[i]).sum();
+    (nr as f64 / n as f64, z as f64 / (n - nr).max(1) as f64)
+}

@@ -1,0 +1,98 @@
+//! Full jamming runs with both engines on several seeds: the native engine (deform-pressure)
+//! and LAMMPS ≥ 2024 (`fix deform/pressure`, the deck of `powerjam deck`), both through
+//! `powerjam jam`. The trajectories are chaotic, so the engines are compared statistically:
+//! φ, the rattler fraction φ_R and the non-rattler contact number Z_NR must agree within the
+//! spread between seeds. (A fast protocol keeps each LAMMPS run to seconds: p_a = 1e-3,
+//! r_max = 4e-3, Δt = 0.05, γ_n = 3, tol_ke = 1e-10; both engines run the same one.)
+
+#[path = "common/dem.rs"]
+mod dem_common;
+
+use std::path::Path;
+use std::process::Command;
+
+const PROTOCOL: &[&str] = &[
+    "--pressure",
+    "1e-3",
+    "--rate-max",
+    "4e-3",
+    "--dt",
+    "0.05",
+    "--gamma-n",
+    "3",
+    "--tol-ke",
+    "1e-10",
+    "--thermo-every",
+    "20000",
+    "--max-steps",
+    "1000000",
+];
+
+fn jam(data: &Path, out: &Path, engine: &str) -> serde_json::Value {
+    let st = Command::new(env!("CARGO_BIN_EXE_powerjam"))
+        .arg("jam")
+        .arg(data)
+        .args(["--engine", engine, "-o"])
+        .arg(out)
+        .args(PROTOCOL)
+        .env("POWERJAM_NO_PROGRESS", "1")
+        .output()
+        .unwrap();
+    assert!(
+        st.status.success(),
+        "{engine}: {}",
+        String::from_utf8_lossy(&st.stderr)
+    );
+    serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap()
+}
+
+fn stats(v: &[f64]) -> (f64, f64) {
+    let m = v.iter().sum::<f64>() / v.len() as f64;
+    let var = v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() - 1) as f64;
+    (m, var.sqrt())
+}
+
+fn compare<const D: usize>(n: usize, lambda: f64, seeds: &[u64]) {
+    let _ = dem_common::lmp2024();
+    let dir = tempfile::tempdir().unwrap();
+    let mut vals: [Vec<[f64; 3]>; 2] = [Vec::new(), Vec::new()];
+    for &seed in seeds {
+        let data = dir.path().join(format!("in{seed}.data"));
+        let pk = dem_common::dilute::<D>(seed, n, 2.5 + D as f64 / 4.0, lambda, 0.3);
+        powerjam::lammps::data::write_data(&data, &pk, "jam parity").unwrap();
+        for (k, engine) in ["rust", "lammps-2024"].iter().enumerate() {
+            let out = dir.path().join(format!("{engine}{seed}"));
+            let s = jam(&data, &out, engine);
+            assert_eq!(s["halted"], true, "{engine} seed {seed} did not jam: {s}");
+            let fin = powerjam::lammps::data::read_data_dim::<D>(&out.join("final.data")).unwrap();
+            let (phi_r, z_nr) = dem_common::network(&fin);
+            let phi = s["phi"].as_f64().unwrap();
+            assert!((fin.packing_fraction() - phi).abs() < 1e-6);
+            vals[k].push([phi, phi_r, z_nr]);
+        }
+    }
+    for (q, name) in ["φ", "φ_R", "Z_NR"].iter().enumerate() {
+        let r: Vec<f64> = vals[0].iter().map(|v| v[q]).collect();
+        let l: Vec<f64> = vals[1].iter().map(|v| v[q]).collect();
+        let ((mr, sr), (ml, sl)) = (stats(&r), stats(&l));
+        let spread = sr.max(sl);
+        eprintln!(
+            "{D}d {name}: rust {mr:.5} ± {sr:.5}, lammps {ml:.5} ± {sl:.5} (per seed {r:?} vs {l:?})"
+        );
+        assert!(
+            (mr - ml).abs() <= spread.max(1e-9),
+            "{name}: the engines differ by {} beyond the seed spread {spread}",
+            (mr - ml).abs()
+        );
+    }
+}
+
+#[test]
+fn jammed_states_agree_within_the_seed_spread_3d() {
+    compare::<3>(200, 3.0, &[41, 42, 43]);
+}
+
+#[test]
+fn jammed_states_agree_within_the_seed_spread_2d() {
+    compare::<2>(200, 5.0, &[44, 45, 46]);
+}
