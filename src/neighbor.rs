@@ -99,13 +99,21 @@ struct BinGrid<const D: usize> {
     /// Compressed rows: members of bin `b` are `members[start[b]..start[b+1]]`.
     start: Vec<u32>,
     members: Vec<u32>,
+    /// Reduced position and diameter of each member, in the same order (read sequentially).
+    data: Vec<(Vector<D>, f64)>,
 }
 
 /// Cap on bins per collection (memory bound); fewer, fuller bins stay correct.
 const MAX_BINS: usize = 1 << 26;
 
 impl<const D: usize> BinGrid<D> {
-    fn new(widths: &Vector<D>, bin_extent: f64, s: &[Vector<D>], members: &[u32]) -> Self {
+    fn new(
+        widths: &Vector<D>,
+        bin_extent: f64,
+        s: &[Vector<D>],
+        diameters: &[f64],
+        members: &[u32],
+    ) -> Self {
         let mut n = [1usize; D];
         for a in 0..D {
             n[a] = ((widths[a] / bin_extent).floor() as usize).max(1);
@@ -133,43 +141,72 @@ impl<const D: usize> BinGrid<D> {
             sorted[fill[b] as usize] = members[k];
             fill[b] += 1;
         }
+        let data = sorted
+            .iter()
+            .map(|&i| (s[i as usize], diameters[i as usize]))
+            .collect();
         BinGrid {
             n,
             start: count,
             members: sorted,
+            data,
         }
     }
 
     /// Distinct bins of the ±1 stencil around the bin holding `s` (fewer than 3ᵈ when an axis
     /// has fewer than three bins, so no bin is visited twice).
-    fn stencil(&self, s: &Vector<D>, out: &mut Vec<usize>) {
+    ///
+    /// A neighbouring slab along axis `a` is skipped when the particle is farther than `reach`
+    /// from it (perpendicular distance `f · wₐ/nₐ` to the face at fraction `f` of its bin): no
+    /// partner in that slab can be within `reach`.
+    fn stencil(&self, s: &Vector<D>, widths: &Vector<D>, reach: f64, out: &mut Vec<usize>) {
         out.clear();
         let c = bin_coords(&self.n, s);
-        let mut span = [3usize; D];
-        let mut first = [0isize; D];
+        // per axis: the distinct neighbouring bin coordinates (wrapped without divisions)
+        let mut cand = [[0usize; 3]; D];
+        let mut span = [0usize; D];
         for a in 0..D {
-            if self.n[a] < 3 {
-                span[a] = self.n[a];
-                first[a] = -(c[a] as isize);
+            let n = self.n[a];
+            if n < 3 {
+                for k in 0..n {
+                    cand[a][k] = k;
+                }
+                span[a] = n;
             } else {
-                first[a] = -1;
+                let f = s[a] * n as f64 - c[a] as f64;
+                let slab = widths[a] / n as f64;
+                let mut k = 0;
+                cand[a][k] = c[a];
+                k += 1;
+                if f * slab < reach {
+                    cand[a][k] = if c[a] == 0 { n - 1 } else { c[a] - 1 };
+                    k += 1;
+                }
+                if (1.0 - f) * slab < reach {
+                    cand[a][k] = if c[a] + 1 == n { 0 } else { c[a] + 1 };
+                    k += 1;
+                }
+                span[a] = k;
             }
         }
         let total: usize = span.iter().product();
         for k in 0..total {
             let mut m = k;
-            let mut cc = [0usize; D];
+            let mut f = 0;
+            let mut stride = 1;
             for a in 0..D {
-                let off = (m % span[a]) as isize + first[a];
+                let off = m % span[a];
                 m /= span[a];
-                cc[a] = (c[a] as isize + off).rem_euclid(self.n[a] as isize) as usize;
+                f += cand[a][off] * stride;
+                stride *= self.n[a];
             }
-            out.push(flat(&self.n, &cc));
+            out.push(f);
         }
     }
 
-    fn bin(&self, b: usize) -> &[u32] {
-        &self.members[self.start[b] as usize..self.start[b + 1] as usize]
+    fn bin(&self, b: usize) -> (&[u32], &[(Vector<D>, f64)]) {
+        let r = self.start[b] as usize..self.start[b + 1] as usize;
+        (&self.members[r.clone()], &self.data[r])
     }
 }
 
@@ -288,7 +325,13 @@ impl<const D: usize> NeighborList<D> {
                 let members: Vec<u32> = (0..n as u32)
                     .filter(|&i| class[i as usize] as usize == c)
                     .collect();
-                BinGrid::new(&widths, collections.upper[c] + settings.skin, &s, &members)
+                BinGrid::new(
+                    &widths,
+                    collections.upper[c] + settings.skin,
+                    &s,
+                    diameters,
+                    &members,
+                )
             })
             .collect();
         let h = *bcell.h();
@@ -312,21 +355,30 @@ impl<const D: usize> NeighborList<D> {
                     let wi = w[i];
                     let di = diameters[i];
                     for (cj, grid) in grids.iter().enumerate().skip(ci) {
-                        grid.stencil(&si, &mut stencil);
+                        let reach = 0.5 * (di + collections.upper[cj]) + skin;
+                        grid.stencil(&si, &widths, reach, &mut stencil);
                         for &b in &stencil {
-                            for &j in grid.bin(b) {
+                            let (ids, data) = grid.bin(b);
+                            for (&j, &(sj, dj)) in ids.iter().zip(data) {
                                 let j = j as usize;
                                 if cj == ci && j <= i {
                                     continue;
                                 }
-                                let mut ds = s[j] - si;
+                                // both in [0, 1): the nearest image is at most one cell away
+                                let mut ds = sj - si;
                                 let mut k = [0f64; D];
                                 for a in 0..D {
-                                    k[a] = ds[a].round();
+                                    k[a] = if ds[a] > 0.5 {
+                                        1.0
+                                    } else if ds[a] < -0.5 {
+                                        -1.0
+                                    } else {
+                                        0.0
+                                    };
                                     ds[a] -= k[a];
                                 }
                                 let dr = h * ds;
-                                let cut = 0.5 * (di + diameters[j]) + skin;
+                                let cut = 0.5 * (di + dj) + skin;
                                 if dr.norm_squared() < cut * cut {
                                     list.push(j as u32);
                                     // image of j nearest i: r_j + R t, t = w_i − w_j − k

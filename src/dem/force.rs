@@ -8,9 +8,10 @@
 //! ```
 //!
 //! which is `k_n δ n − M_eff γ_n v_n` of the paper. `limit_damping` drops the pair force when the
-//! damping would make it attractive. The expressions and their order follow
-//! `PairGranHooke::compute` so that the two engines differ only by the order in which the pair
-//! forces are summed; the tangential terms LAMMPS still evaluates vanish identically without
+//! damping would make it attractive. The expressions follow `PairGranHooke::compute`, except that
+//! `1/r`, `1/r²` and `M_eff` come from a single division (LAMMPS takes three): the two engines
+//! then differ by rounding and by the order in which pair forces are summed (≈ 1e-15 relative,
+//! see the parity tests). The tangential terms LAMMPS still evaluates vanish identically without
 //! friction and are not computed, and there are no torques.
 //!
 //! The virial is tallied per pair, `W_αβ = Σ r_ij,α F_ij,β` in LAMMPS's component order
@@ -215,16 +216,17 @@ fn rows<const D: usize, const STATS: bool>(
             let radsum = radi + pj.radius;
             if rsq < radsum * radsum {
                 let r = rsq.sqrt();
-                let rinv = 1.0 / r;
-                let rsqinv = 1.0 / rsq;
                 let vr = vi - pj.v;
                 let mut vnnr = vr[0] * del[0];
                 for c in 1..D {
                     vnnr += vr[c] * del[c];
                 }
+                // one division for 1/r and M_eff/r: q = 1/((m_i + m_j) r)
                 let mj = pj.mass;
-                let meff = mi * mj / (mi + mj);
-                let damp = meff * gamman * vnnr * rsqinv;
+                let q = 1.0 / ((mi + mj) * r);
+                let rinv = (mi + mj) * q;
+                let meff_rinv = mi * mj * q;
+                let damp = meff_rinv * gamman * vnnr * rinv;
                 let mut ccel = kn * (radsum - r) * rinv - damp;
                 if limit && ccel < 0.0 {
                     ccel = 0.0;
