@@ -66,8 +66,9 @@ pub struct Args {
     #[arg(long = "unsafe")]
     pub unsafe_params: bool,
     /// Blow-up threshold of the native engine: largest overlap as a fraction of the smaller
-    /// diameter.
-    #[arg(long, default_value_t = 0.2)]
+    /// diameter (transient overlaps of 20 % occur when large particles sweep small ones at
+    /// λ = 50; at one half a contact has lost its meaning).
+    #[arg(long, default_value_t = 0.5)]
     pub overlap_fraction: f64,
     /// LAMMPS neighbor style (LAMMPS engines).
     #[arg(long, value_enum, default_value_t = NeighborStyle::Multi)]

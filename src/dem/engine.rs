@@ -49,7 +49,7 @@ impl Default for EngineOptions {
             barostat: BarostatKind::DeformPressure,
             threads: 1,
             unsafe_params: false,
-            overlap_fraction: 0.2,
+            overlap_fraction: 0.5,
             sort_every: 10,
             collection_ratio: 2.0,
         }
@@ -808,7 +808,8 @@ impl<const D: usize> Engine<D> {
     fn check_blow_up(&self, ke: &KineticEnergy) -> Result<()> {
         let bad = |what: &str| {
             Err(Error::Unstable(format!(
-                "the run blew up at step {}: {what}. The last good checkpoint (if any) is kept; \
+                "the run blew up at step {}: {what} (Δt too large or compression too fast for the \
+                 contacts to follow). The last good checkpoint (if any) is kept; \
                  Δt = {} against the stable limit {:.4} (critical {:.4}) of this packing",
                 self.step, self.params.dt, self.limit.safe, self.limit.critical
             )))

@@ -46,9 +46,13 @@ pub struct Args {
     /// time, written to this PNG or SVG (plus a CSV beside it).
     #[arg(long)]
     pub dt_chart: Option<PathBuf>,
-    /// Simulated time of each Δt-chart run.
-    #[arg(long, default_value_t = 40.0)]
+    /// Simulated time after which the Δt chart measures the deviation from the reference
+    /// (short, before chaos amplifies every difference).
+    #[arg(long, default_value_t = 10.0)]
     pub time: f64,
+    /// Simulated time over which each Δt must stay stable (and whose wall time is charted).
+    #[arg(long, default_value_t = 300.0)]
+    pub horizon: f64,
     #[arg(long)]
     pub json: bool,
 }
@@ -347,7 +351,8 @@ struct DtRow {
     dt_over_critical: f64,
     steps: u64,
     wall_s: f64,
-    /// RMS position deviation from the reference, over the smallest diameter (NaN: blew up).
+    /// RMS position deviation from the reference after `--time`, over the smallest diameter
+    /// (NaN: the run blew up within `--horizon`).
     deviation: f64,
     /// Relative deviation of the pressure trace from the reference.
     pressure_deviation: f64,
@@ -363,17 +368,20 @@ fn dt_chart<const D: usize>(
     let probe = Engine::new(pk, &params(D, 1, args.skin), &EngineOptions::default())?;
     let lim = *probe.time_step_limit();
     let crit = lim.critical;
-    let fractions = [0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.4, 0.7, 0.9, 1.05, 1.3];
-    let run = |dt: f64| -> anyhow::Result<(Packing<D>, f64, f64, u64, String)> {
+    let fractions = [
+        0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.4, 0.7, 0.9, 1.0, 1.1, 1.25, 1.5,
+    ];
+    let run = |dt: f64, time: f64| -> anyhow::Result<(Packing<D>, f64, f64, u64, String)> {
         let mut prm = params(D, 0, args.skin);
         prm.dt = dt;
         prm.tau = stable_tau(D, prm.pressure, dt, prm.kn);
-        let steps = (args.time / dt).round() as u64;
+        let steps = (time / dt).round().max(1.0) as u64;
         prm.max_steps = steps;
         prm.halt_every = (steps / 20).max(1);
         prm.tol_ke = 1e-300;
+        // a fixed box: the barostat's τ follows Δt, which would mix protocol into accuracy
         let opts = EngineOptions {
-            barostat: BarostatKind::DeformPressure,
+            barostat: BarostatKind::None,
             unsafe_params: true,
             ..Default::default()
         };
@@ -387,15 +395,18 @@ fn dt_chart<const D: usize>(
         let p = e.pressure();
         Ok((e.packing()?, p[0] + p[1], wall, steps, status))
     };
-    let dt_ref = fractions[0] * crit / 4.0;
-    let (reference, p_ref, _, _, st) = run(dt_ref)?;
+    // Δt = time/steps exactly, so every run ends at the same simulated time
+    let exact = |dt: f64| args.time / (args.time / dt).ceil();
+    let dt_ref = exact(fractions[0] * crit / 4.0);
+    let (reference, p_ref, _, _, st) = run(dt_ref, args.time)?;
     anyhow::ensure!(st == "ok", "the reference run failed: {st}");
     let dmin = pk.diameters.iter().cloned().fold(f64::INFINITY, f64::min);
     let mut rows = Vec::new();
     for &fr in &fractions {
-        let dt = fr * crit;
-        let (p, pr, wall, steps, status) = run(dt)?;
-        let ok = status == "ok";
+        let dt = exact(fr * crit);
+        let (p, pr, _, _, short) = run(dt, args.time)?;
+        let (_, _, wall, steps, status) = run(dt, args.horizon)?;
+        let ok = status == "ok" && short == "ok";
         let dev = if ok {
             let s: f64 = (0..p.len())
                 .map(|i| {
@@ -411,7 +422,7 @@ fn dt_chart<const D: usize>(
         };
         rows.push(DtRow {
             dt,
-            dt_over_critical: fr,
+            dt_over_critical: dt / crit,
             steps,
             wall_s: wall,
             deviation: dev,
@@ -439,13 +450,14 @@ fn dt_chart<const D: usize>(
         .collect();
     let mut chart = Chart::new(
         &format!(
-            "{D}d DEM, N = {}: Δt vs deviation from Δt_ref = {:.2e} after t = {}",
+            "{D}d DEM, N = {}: deviation from Δt_ref = {:.1e} at t = {}, wall time of t = {}",
             pk.len(),
             dt_ref,
-            args.time
+            args.time,
+            args.horizon
         ),
         "Δt",
-        "RMS position deviation / D_min  ·  wall time (s)",
+        "RMS deviation / D_min   and   wall time (s)",
     )
     .log_log();
     chart.push(Series::new(
@@ -455,13 +467,16 @@ fn dt_chart<const D: usize>(
         Style::LinePoints,
     ));
     chart.push(Series::new(
-        "wall time (s)",
-        rows.iter().map(|r| r.dt).collect(),
-        rows.iter().map(|r| r.wall_s).collect(),
+        "wall time (s) of the horizon",
+        good.iter().map(|r| r.dt).collect(),
+        good.iter().map(|r| r.wall_s).collect(),
         Style::LinePoints,
     ));
     chart.vline(crit, "instability edge Δt_c (one damped contact)");
     chart.vline(lim.safe, "largest Δt accepted (Δt_c/√z_max)");
+    if let Some(r) = rows.iter().find(|r| !r.deviation.is_finite()) {
+        chart.vline(r.dt, "first Δt that blew up in this packing");
+    }
     chart.save(path)?;
     if args.json {
         crate::app::print_json(&rows)?;
