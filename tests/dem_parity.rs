@@ -21,15 +21,20 @@ fn params(dim: usize) -> JamParams {
 fn lammps<const D: usize>(
     packing: &Packing<D>,
     params: &JamParams,
-    baro: Barostat,
+    baro: BarostatKind,
     steps: u64,
     every: u64,
 ) -> (Vec<Frame>, Vec<Vec<f64>>) {
     let dir = tempfile::tempdir().unwrap();
     write_input(dir.path(), packing);
+    let dmin = packing
+        .diameters
+        .iter()
+        .cloned()
+        .fold(f64::INFINITY, f64::min);
     let dmax = packing.diameters.iter().cloned().fold(0.0, f64::max);
-    let deck = deck_for(D, params, dmax, baro, steps, every);
-    let lmp = if baro == Barostat::Pressure {
+    let deck = powerjam::validate::trajectory_deck(D, params, dmin, dmax, baro, steps, every);
+    let lmp = if baro == BarostatKind::DeformPressure {
         lmp2024()
     } else {
         lmp2021()
@@ -63,7 +68,7 @@ fn step0<const D: usize>(seed: u64, n: usize, lambda: f64, phi: f64) {
         ..Default::default()
     };
     let e = Engine::new(&pk, &prm, &opts).unwrap();
-    let (frames, thermo) = lammps(&pk, &prm, Barostat::Fixed, 0, 1);
+    let (frames, thermo) = lammps(&pk, &prm, BarostatKind::None, 0, 1);
     let ferr = force_error(&e.forces(), &frames[0], &pk.ids);
     let p = e.pressure();
     let lp = &thermo[0];
@@ -109,12 +114,7 @@ fn trajectory<const D: usize>(
     };
     let mut e = Engine::new(pk, prm, &opts).unwrap();
     e.advance(steps).unwrap();
-    let baro = match kind {
-        BarostatKind::None => Barostat::Fixed,
-        BarostatKind::DeformVariable => Barostat::Variable,
-        BarostatKind::DeformPressure => Barostat::Pressure,
-    };
-    let (frames, thermo) = lammps(pk, prm, baro, steps, steps);
+    let (frames, thermo) = lammps(pk, prm, kind, steps, steps);
     let last = frames.last().unwrap();
     assert_eq!(last.step, steps);
     let ours = e.packing().unwrap();
