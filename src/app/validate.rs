@@ -9,7 +9,6 @@ use anyhow::Context;
 use crate::app::deck::ProtocolArgs;
 use crate::app::input::InputArgs;
 use crate::dem::BarostatKind;
-use crate::packing::AnyPacking;
 use crate::plot::{Chart, Series, Style};
 use crate::validate::{validate, Validation};
 
@@ -44,24 +43,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let loaded = args.input.load()?;
     let dim = loaded.packing.dim();
     let params = args.protocol.params(dim);
-    let v = match &loaded.packing {
-        AnyPacking::Two(p) => validate(
-            p,
-            &params,
-            args.barostat,
-            args.steps,
-            args.every,
-            args.tolerance,
-        )?,
-        AnyPacking::Three(p) => validate(
-            p,
-            &params,
-            args.barostat,
-            args.steps,
-            args.every,
-            args.tolerance,
-        )?,
-    };
+    let v = crate::with_packing!(&loaded.packing, p => validate(
+        p,
+        &params,
+        args.barostat,
+        args.steps,
+        args.every,
+        args.tolerance,
+    )?);
     std::fs::create_dir_all(&args.output)
         .with_context(|| format!("cannot create {}", args.output.display()))?;
     write(&args.output, &v)?;
