@@ -106,14 +106,15 @@ pub fn check_time_step<const D: usize>(
 mod tests {
     use super::*;
 
-    /// Iterates the one-contact map and reports whether it grew.
+    /// Iterates the one-contact map and reports whether it grew without bound (below the edge
+    /// the orbit is a bounded, possibly very elongated, ellipse).
     fn grows(dt: f64, w2: f64, g: f64) -> bool {
         let (mut x, mut v) = (1.0f64, 0.0f64);
         for _ in 0..20_000 {
             v = (1.0 - dt * g) * v - dt * w2 * x;
             x += dt * v;
         }
-        x.abs() > 1.0
+        !(x.abs() < 1e6)
     }
 
     #[test]
