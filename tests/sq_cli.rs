@@ -222,3 +222,54 @@ fn exclude_rattlers_drops_the_flagged_particles() {
         .to_string();
     assert!(e.contains("c_rattlers"), "{e}");
 }
+
+#[test]
+fn exclude_rattlers_reads_the_flags_column_of_a_dump() {
+    let lat = cubic_lattice(4, 1.5);
+    let n_lat = lat.len();
+    let mut pos = lat.positions.clone();
+    let mut flags = vec![0.0; n_lat];
+    for k in 0..50 {
+        let t = k as f64 / 50.0;
+        pos.push(Vector3::new(
+            6.0 * t,
+            6.0 * (t * 7.3).fract(),
+            6.0 * (t * 3.1).fract(),
+        ));
+        flags.push(1.0);
+    }
+    let n = pos.len();
+    let p = Packing::new(lat.cell.clone(), pos, vec![1.0; n]);
+    let dir = tempfile::tempdir().unwrap();
+    let dump = dir.path().join("frame.dump");
+    powerjam::lammps::dump::write_dump(&dump, &p, 500, &[("c_rattlers", &flags[..])]).unwrap();
+    let out = dir.path().join("nr.csv");
+    let o = bin()
+        .arg("sq")
+        .arg(&dump)
+        .args([
+            "--exclude-rattlers",
+            "--shells",
+            "--qmax",
+            "4.5",
+            "--json",
+            "-o",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let json: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(json["rattlers_excluded"], 50);
+    assert_eq!(json["rattler_column"], "c_rattlers");
+    assert_eq!(json["used"], n_lat);
+    assert_eq!(json["timestep"], 500);
+    let (_, rows) = read_csv(&out);
+    let q100 = 2.0 * std::f64::consts::PI / 1.5;
+    let s = rows
+        .iter()
+        .find(|r| (r[2].parse::<f64>().unwrap() - q100).abs() < 1e-9)
+        .map(|r| r[3].parse::<f64>().unwrap())
+        .unwrap();
+    assert!((s - n_lat as f64).abs() < 1e-3 * n_lat as f64, "S = {s}");
+}
