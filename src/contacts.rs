@@ -186,11 +186,41 @@ impl ContactNetwork {
             pairs.extend_from_slice(&p);
             overlaps.extend_from_slice(&o);
         }
-        Self::from_pairs(n, tol, pairs, overlaps)
+        Self::assemble(n, tol, pairs, overlaps)
     }
 
-    /// Builds the network from a pair list (each pair once, any order).
-    fn from_pairs(n: usize, tol: f64, pairs: Vec<[u32; 2]>, overlaps: Vec<f64>) -> Self {
+    /// A network of `n` particles from contacts found elsewhere (e.g. an engine's own contact
+    /// loop): each pair `[i, j]` once, `i ≠ j`, with its overlap; `tol` records the criterion.
+    pub fn from_pairs(
+        n: usize,
+        tol: f64,
+        pairs: Vec<[u32; 2]>,
+        overlaps: Vec<f64>,
+    ) -> Result<Self> {
+        if pairs.len() != overlaps.len() {
+            return Err(Error::Param(format!(
+                "{} pairs but {} overlaps",
+                pairs.len(),
+                overlaps.len()
+            )));
+        }
+        if let Some(p) = pairs
+            .iter()
+            .find(|p| p[0] == p[1] || p[0] as usize >= n || p[1] as usize >= n)
+        {
+            return Err(Error::Param(format!(
+                "contact {p:?} is not a pair of distinct particles among {n}"
+            )));
+        }
+        let pairs = pairs
+            .into_iter()
+            .map(|p| [p[0].min(p[1]), p[0].max(p[1])])
+            .collect();
+        Ok(Self::assemble(n, tol, pairs, overlaps))
+    }
+
+    /// Builds the network from a checked pair list (each pair once, any order).
+    fn assemble(n: usize, tol: f64, pairs: Vec<[u32; 2]>, overlaps: Vec<f64>) -> Self {
         let mut start = vec![0u32; n + 1];
         for p in &pairs {
             start[p[0] as usize + 1] += 1;
@@ -235,7 +265,7 @@ impl ContactNetwork {
             .filter(|(_, &d)| d > tol)
             .map(|(p, d)| (*p, *d))
             .unzip();
-        Ok(Self::from_pairs(self.n, tol, pairs, overlaps))
+        Ok(Self::assemble(self.n, tol, pairs, overlaps))
     }
 
     /// The overlap tolerance: contacts have `δ > tol`.
@@ -970,6 +1000,19 @@ mod tests {
             "cascade of {} sweeps",
             r.sweeps()
         );
+        // the same graph handed over as a pair list (as an engine with its own contact loop
+        // would) peels the same way
+        let again = ContactNetwork::from_pairs(
+            net.len(),
+            0.0,
+            net.pairs().iter().map(|p| [p[1], p[0]]).collect(),
+            net.overlaps().to_vec(),
+        )
+        .unwrap();
+        assert_eq!(Rattlers::compute(&again, 3).flags(), r.flags());
+        assert!(ContactNetwork::from_pairs(3, 0.0, vec![[1, 1]], vec![0.1]).is_err());
+        assert!(ContactNetwork::from_pairs(3, 0.0, vec![[0, 3]], vec![0.1]).is_err());
+        assert!(ContactNetwork::from_pairs(3, 0.0, vec![[0, 1]], vec![]).is_err());
         // with zmin = 2 (the paper's "at least d stable neighbours") the strip is rigid
         assert_eq!(Rattlers::compute(&net, 2).count(), 0);
     }
