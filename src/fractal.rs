@@ -280,7 +280,7 @@ fn check_column(name: &str, v: &[f64], n: usize, nan_is_unknown: bool) -> Result
     }
     if let Some(k) = v
         .iter()
-        .position(|x| !x.is_finite() && !(nan_is_unknown && x.is_nan()))
+        .position(|x| !(x.is_finite() || nan_is_unknown && x.is_nan()))
     {
         return Err(Error::Param(format!(
             "column {name}: value {} at row {k} is not finite",
@@ -332,7 +332,8 @@ fn wls(x: &[f64], y: &[f64], sig: &[f64]) -> Option<Line> {
         sxx += w * (x[i] - mx) * (x[i] - mx);
         sxy += w * (x[i] - mx) * (y[i] - my);
     }
-    if !(sxx > 0.0) {
+    // also catches a NaN sum
+    if sxx.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
         return None;
     }
     let b = sxy / sxx;
@@ -565,7 +566,7 @@ impl AutoWindow {
 
     fn validate(&self) -> Result<()> {
         let ok = |v: f64| v.is_finite() && v > 0.0;
-        if !(ok(self.q_hi) && self.q_lo.is_none_or(|l| ok(l) && l < self.q_hi)) {
+        if !(ok(self.q_hi) && self.q_lo.map_or(true, |l| ok(l) && l < self.q_hi)) {
             return Err(Error::Param(format!(
                 "search range {:?} … {}: need 0 < 2π/λ < q_hi",
                 self.q_lo, self.q_hi

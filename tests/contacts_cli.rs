@@ -6,6 +6,8 @@ use std::process::Command;
 
 use powerjam::contacts::{rattler_flags, ContactNetwork, Hemisphere, Rattlers};
 use powerjam::lammps::data::write_data;
+use powerjam::lammps::dump::read_packing;
+use powerjam::packing::AnyPacking;
 use powerjam::packing::Packing;
 use powerjam::{Cell, Vector};
 
@@ -110,26 +112,41 @@ fn rattlers_cli_writes_flags_statistics_and_bins() {
         serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
     assert_eq!(saved, v);
 
-    // the dump: LAMMPS custom format with rattler/contacts/one_sided columns, by id
+    // the dump: LAMMPS custom format ending in rattler/contacts/one_sided columns; read back
     let text = std::fs::read_to_string(&dump).unwrap();
     let header = text.lines().find(|l| l.starts_with("ITEM: ATOMS")).unwrap();
-    assert_eq!(
-        header,
-        "ITEM: ATOMS id type diameter x y z rattler contacts one_sided"
+    assert!(
+        header.starts_with("ITEM: ATOMS id type diameter x y z")
+            && header.ends_with(" rattler contacts one_sided"),
+        "{header}"
     );
-    let rows: Vec<Vec<f64>> = text
-        .lines()
-        .skip_while(|l| !l.starts_with("ITEM: ATOMS"))
-        .skip(1)
-        .map(|l| l.split_whitespace().map(|s| s.parse().unwrap()).collect())
-        .collect();
-    assert_eq!(rows.len(), p.len());
-    for r in &rows {
-        let i = p.ids.iter().position(|&id| id == r[0] as u64).unwrap();
-        assert_eq!(r[6] == 1.0, flags[i], "rattler flag of id {}", r[0]);
-        assert_eq!(r[7] as usize, net.degree(i));
+    let frame = read_packing(&dump, None, None).unwrap();
+    let col = |name: &str| {
+        frame
+            .extra
+            .iter()
+            .find(|(n, _)| n == name)
+            .unwrap_or_else(|| panic!("no {name} column"))
+            .1
+            .clone()
+    };
+    let (rattler, contacts, one_sided) = (col("rattler"), col("contacts"), col("one_sided"));
+    let q = match frame.packing {
+        AnyPacking::Two(q) => q,
+        AnyPacking::Three(_) => panic!("a 2d scene read back as 3d"),
+    };
+    assert_eq!(q.len(), p.len());
+    for k in 0..q.len() {
+        let i = p.ids.iter().position(|&id| id == q.ids[k]).unwrap();
+        assert_eq!(
+            rattler[k] == 1.0,
+            flags[i],
+            "rattler flag of id {}",
+            q.ids[k]
+        );
+        assert_eq!(contacts[k] as usize, net.degree(i));
+        assert_eq!(one_sided[k] == 1.0, hemi.fails[i]);
     }
-    assert_eq!(rows.iter().filter(|r| r[8] == 1.0).count(), hemi.failing);
 
     // the per-size CSV reads back
     let csv = std::fs::read_to_string(&bins).unwrap();

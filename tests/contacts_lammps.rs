@@ -14,6 +14,7 @@ use std::path::Path;
 use powerjam::contacts::{ContactNetwork, PackingStats, Rattlers};
 use powerjam::lammps::data::{read_data_dim, write_data};
 use powerjam::lammps::deck::{DeckSpec, NeighborStyle};
+use powerjam::lammps::dump::read_packing;
 use powerjam::lammps::runner::{Lammps, Target};
 use powerjam::packing::{place_dilute, Packing};
 use powerjam::protocol::{HaltKe, JamParams};
@@ -69,32 +70,23 @@ fn jam<const D: usize>(
     (q, dump_columns(&dir.join("jam.dump")))
 }
 
-/// Per-atom columns of the last frame of a LAMMPS text dump, keyed by atom id.
+/// Per-atom columns of the last frame of a LAMMPS text dump (read by powerjam's dump reader),
+/// keyed by atom id.
 fn dump_columns(path: &Path) -> HashMap<u64, HashMap<String, f64>> {
-    let text = std::fs::read_to_string(path)
+    let frame = read_packing(path, None, None)
         .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
-    let start = text
-        .rfind("ITEM: ATOMS")
-        .unwrap_or_else(|| panic!("{} has no ATOMS section", path.display()));
-    let mut lines = text[start..].lines();
-    let names: Vec<String> = lines
-        .next()
-        .unwrap()
-        .split_whitespace()
-        .skip(2)
-        .map(|s| s.to_string())
-        .collect();
-    let id = names.iter().position(|n| n == "id").expect("id column");
-    let mut out = HashMap::new();
-    for l in lines {
-        if l.starts_with("ITEM:") {
-            break;
-        }
-        let v: Vec<f64> = l.split_whitespace().map(|s| s.parse().unwrap()).collect();
-        let row: HashMap<String, f64> = names.iter().cloned().zip(v.iter().copied()).collect();
-        out.insert(v[id] as u64, row);
-    }
-    out
+    let ids: Vec<u64> = powerjam::with_packing!(&frame.packing, p => p.ids.clone());
+    ids.iter()
+        .enumerate()
+        .map(|(k, &id)| {
+            let row = frame
+                .extra
+                .iter()
+                .map(|(name, col)| (name.clone(), col[k]))
+                .collect();
+            (id, row)
+        })
+        .collect()
 }
 
 /// Gaps and overlaps nearest to zero (to explain a disagreement at exact touching).
@@ -133,7 +125,7 @@ fn lammps_rattlers_after<const D: usize>(
         cols.push_str(&format!(" c_r{k}"));
     }
     deck.push_str(&format!(
-        "dump d all custom 1 sweeps.dump id{cols}\nrun 0 post no\n"
+        "dump d all custom 1 sweeps.dump id type diameter x y z{cols}\nrun 0 post no\n"
     ));
     lmp.run(&deck, dir, &[], 1).unwrap();
     let rows = dump_columns(&dir.join("sweeps.dump"));
@@ -245,7 +237,7 @@ fn debian_contact_counts<const D: usize>(p: &Packing<D>, dir: &Path) -> HashMap<
          neigh_modify delay 0 every 1 check yes collection/interval 2 {:.6} {:.6}\n\
          comm_modify mode multi vel yes reduce/multi\n\
          pair_style gran/hooke 1.0 0.0 0.5 0.0 0.0 0\npair_coeff * *\n\
-         compute nc all contact/atom\ndump d all custom 1 nc2021.dump id c_nc\nrun 0 post no\n",
+         compute nc all contact/atom\ndump d all custom 1 nc2021.dump id type diameter x y z c_nc\nrun 0 post no\n",
         (0.5 * dmax).max(1.0),
         dmax * 1.001
     );

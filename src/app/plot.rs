@@ -237,9 +237,11 @@ pub fn sq_chart(title: &str, curves: &[Curve], fits: &[Option<PowerLawFit>]) -> 
     chart
 }
 
-/// Columns of a CSV table as numbers: `(names, columns)`; a column with any field that is not
-/// a number is `None`.
-pub fn read_numeric_csv(path: &Path) -> anyhow::Result<(Vec<String>, Vec<Option<Vec<f64>>>)> {
+/// Column names and columns of a table; `None` for a column with a field that is not a number.
+pub type NumericTable = (Vec<String>, Vec<Option<Vec<f64>>>);
+
+/// Columns of a CSV table as numbers (see [`NumericTable`]).
+pub fn read_numeric_csv(path: &Path) -> anyhow::Result<NumericTable> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
     let mut rdr = csv::ReaderBuilder::new()
