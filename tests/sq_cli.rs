@@ -133,7 +133,6 @@ fn refusals_name_the_option_and_leave_no_output() {
     let cases: Vec<(Vec<&str>, &str)> = vec![
         (vec!["--max-memory", "1K"], "--max-memory"),
         (vec!["--max-memory", "1K"], "--modes"),
-        (vec!["--exclude-rattlers"], "flags column"),
         (vec!["--tol", "2"], "--tol"),
         (vec!["--qmin", "20"], "--qmin"),
         (vec!["--frame", "2"], "--frame"),
@@ -221,6 +220,51 @@ fn exclude_rattlers_drops_the_flagged_particles() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("c_rattlers"), "{e}");
+}
+
+#[test]
+fn exclude_rattlers_computes_them_when_the_file_has_no_flags() {
+    // overlapping simple-cubic lattice (6 contacts each: the backbone) plus free small spheres
+    // at the cube centres (no contact: rattlers); a data file carries no flags column
+    let a = 1.5;
+    let mut lat = cubic_lattice(4, a);
+    let n_lat = lat.len();
+    lat.diameters = vec![1.05 * a; n_lat];
+    let mut pos = lat.positions.clone();
+    let mut diam = lat.diameters.clone();
+    for r in &lat.positions {
+        pos.push(r + Vector3::new(0.5, 0.5, 0.5) * a);
+        diam.push(0.2 * a);
+    }
+    let p = Packing::new(lat.cell.clone(), pos, diam);
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("mixed.data");
+    powerjam::lammps::data::write_data(&data, &p, "lattice + rattlers").unwrap();
+    let peak = |extra: &[&str]| -> f64 {
+        let out = dir.path().join("s.csv");
+        let o = bin()
+            .arg("sq")
+            .arg(&data)
+            .args(["--shells", "--qmax", "4.5", "-o"])
+            .arg(&out)
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let (_, rows) = read_csv(&out);
+        let q100 = 2.0 * std::f64::consts::PI / a;
+        rows.iter()
+            .find(|r| (r[2].parse::<f64>().unwrap() - q100).abs() < 1e-9)
+            .map(|r| r[3].parse::<f64>().unwrap())
+            .unwrap()
+    };
+    // without the rattlers only the lattice scatters: S = N_lattice at its first Bragg peak
+    let nr = peak(&["--exclude-rattlers"]);
+    assert!((nr - n_lat as f64).abs() < 1e-6 * n_lat as f64, "S = {nr}");
+    // the centred spheres sit on the same lattice shifted by half a cell: with them the
+    // (100) peak cancels completely
+    let all = peak(&[]);
+    assert!(all < 1e-6 * n_lat as f64, "S = {all}");
 }
 
 #[test]

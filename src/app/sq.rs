@@ -76,7 +76,8 @@ pub struct Args {
     #[arg(long, value_enum, default_value = "unit")]
     pub weights: WeightArg,
     /// Leave out rattlers, read from a per-atom flags column of the dump (rattler, c_ratt,
-    /// c_rattlers, … — any column whose name contains "ratt"; non-zero = rattler).
+    /// c_rattlers, … — any column whose name contains "ratt"; non-zero = rattler; without such a
+    /// column, the rattlers are computed from the contacts of the frame, as `powerjam rattlers` does).
     #[arg(long)]
     pub exclude_rattlers: bool,
     /// Refuse to start when the estimated peak memory exceeds this (e.g. 4G, 512M).
@@ -132,25 +133,11 @@ pub fn run_loaded(args: &Args, loaded: &Loaded) -> anyhow::Result<()> {
     let rattlers = if args.exclude_rattlers {
         match rattler_flags(loaded)? {
             Some(f) => Some(f),
-            None => anyhow::bail!(
-                "--exclude-rattlers needs a per-atom rattler flags column in {} (e.g. the output of \
-                 LAMMPS `compute rattlers/atom` dumped as c_rattlers, or a column named rattler); \
-                 {}",
-                loaded.source.display(),
-                if loaded.extra.is_empty() {
-                    "this file has none (data files never do): dump the flags with the frame".to_string()
-                } else {
-                    format!(
-                        "its extra columns are {}",
-                        loaded
-                            .extra
-                            .iter()
-                            .map(|(n, _)| n.as_str())
-                            .collect::<Vec<_>>()
-                            .join(", ")
-                    )
-                }
-            ),
+            // no flags in the file: find the rattlers from the contacts of this very frame
+            None => {
+                let flags = crate::with_packing!(&loaded.packing, p => crate::contacts::rattler_flags(p, None))?;
+                Some(("computed (d+1)-core".to_string(), flags))
+            }
         }
     } else {
         None

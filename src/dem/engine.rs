@@ -706,61 +706,30 @@ impl<const D: usize> Engine<D> {
         Ok(())
     }
 
-    /// Rattler flags (internal order) of the current contact network: the (d+1)-core peel of
-    /// the graph of overlapping pairs.
+    /// Rattler flags (internal order) of the current contact network: the (d+1)-core of the
+    /// graph of overlapping pairs, peeled by [`crate::contacts::Rattlers`] from the contacts
+    /// this engine's Verlet list already holds.
     fn rattlers(&self) -> Vec<bool> {
         let n = self.len();
         let codes = self.list.image_codes().expect("codes checked at build");
         let (start, nbr) = self.list.raw();
-        let mut deg = vec![0u32; n];
         let mut pairs = Vec::new();
+        let mut overlaps = Vec::new();
         for i in 0..n {
             for k in start[i] as usize..start[i + 1] as usize {
                 let j = nbr[k] as usize;
                 let del = self.p[i].x - (self.p[j].x + self.shifts[codes[k] as usize]);
                 let rs = self.p[i].radius + self.p[j].radius;
-                if del.norm_squared() < rs * rs {
-                    deg[i] += 1;
-                    deg[j] += 1;
-                    pairs.push((i as u32, j as u32));
+                let r2 = del.norm_squared();
+                if r2 < rs * rs {
+                    pairs.push([i as u32, j as u32]);
+                    overlaps.push(rs - r2.sqrt());
                 }
             }
         }
-        let mut adj_start = vec![0usize; n + 1];
-        for &(i, j) in &pairs {
-            adj_start[i as usize + 1] += 1;
-            adj_start[j as usize + 1] += 1;
-        }
-        for i in 0..n {
-            adj_start[i + 1] += adj_start[i];
-        }
-        let mut fill = adj_start.clone();
-        let mut adj = vec![0u32; adj_start[n]];
-        for &(i, j) in &pairs {
-            adj[fill[i as usize]] = j;
-            fill[i as usize] += 1;
-            adj[fill[j as usize]] = i;
-            fill[j as usize] += 1;
-        }
-        let zmin = (D + 1) as u32;
-        let mut rattler = vec![false; n];
-        let mut work: Vec<usize> = (0..n).filter(|&i| deg[i] < zmin).collect();
-        for &i in &work {
-            rattler[i] = true;
-        }
-        while let Some(i) = work.pop() {
-            for &j in &adj[adj_start[i]..adj_start[i + 1]] {
-                let j = j as usize;
-                if !rattler[j] {
-                    deg[j] -= 1;
-                    if deg[j] < zmin {
-                        rattler[j] = true;
-                        work.push(j);
-                    }
-                }
-            }
-        }
-        rattler
+        let net = crate::contacts::ContactNetwork::from_pairs(n, 0.0, pairs, overlaps)
+            .expect("the Verlet list holds distinct in-range pairs");
+        crate::contacts::Rattlers::compute(&net, D + 1).flags().to_vec()
     }
 
     fn kinetic(&self) -> KineticEnergy {
