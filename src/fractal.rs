@@ -567,9 +567,15 @@ impl AutoWindow {
     fn validate(&self) -> Result<()> {
         let ok = |v: f64| v.is_finite() && v > 0.0;
         if !(ok(self.q_hi) && self.q_lo.map_or(true, |l| ok(l) && l < self.q_hi)) {
+            let lo = self.q_lo.map_or_else(
+                || "the smallest q".to_string(),
+                |l| format!("2π/λ = {l:.4}"),
+            );
             return Err(Error::Param(format!(
-                "search range {:?} … {}: need 0 < 2π/λ < q_hi",
-                self.q_lo, self.q_hi
+                "no fractal regime can exist: the search would run from {lo} up to q_hi = {}, \
+                 and needs 0 < 2π/λ < q_hi (the largest particles must be at least 2π/q_hi \
+                 across; raise λ or --q-hi)",
+                self.q_hi
             )));
         }
         if !(ok(self.slope_tol) && ok(self.min_decades) && ok(self.local_decades)) {

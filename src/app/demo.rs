@@ -1,9 +1,645 @@
-//! `powerjam demo` (being written).
+//! `powerjam demo`: the whole pipeline on two built-in scenes, with no LAMMPS needed.
+//!
+//! Each scene is generated, jammed at constant pressure by the native engine, analysed for
+//! contacts and rattlers, its S(q) computed with and without rattlers, d_f fitted and everything
+//! plotted. The demo runs the very subcommands a user would type, and the report lists them, so
+//! every number in it can be reproduced (or scaled up) by hand.
+//!
+//! The scenes are sized for a 2-core machine and a few minutes, which the paper's protocol
+//! (Δt = 0.02, p_a = 10⁻⁴, tolerance 10⁻³ on every stress component, KE/N < 10⁻¹⁰, millions of
+//! particles) does not allow. The demo keeps the force law and the barostat and relaxes the
+//! protocol where the figures it reports do not depend on it: a larger time step (still below
+//! the stability limit, which the engine checks), a pressure tolerance of 1 %, the kinetic
+//! energy of the non-rattler backbone as halt test (rattlers keep rattling long after the
+//! backbone is still) and a step budget. Whether a scene met the halt or
+//! spent its budget is stated in the report.
+//!
+//! A demo that is stopped (Ctrl-C, a killed shell) resumes where it was: the jamming runs keep
+//! checkpoints in their folders, and running `powerjam demo` again continues them; the fast
+//! analysis steps are simply redone.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use clap::Parser;
+use serde::Serialize;
+use serde_json::Value;
+
+use crate::app::Cli;
 
 /// Arguments of `powerjam demo`.
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// Output folder (one sub-folder per scene, plus report.md and report.json).
+    #[arg(short, long, default_value = "powerjam-demo")]
+    pub output: PathBuf,
+    /// Tiny scenes and short runs (seconds): checks that the pipeline works, not the physics.
+    #[arg(long)]
+    pub quick: bool,
+    /// Threads of the engine.
+    #[arg(long, default_value_t = 2)]
+    pub threads: usize,
+    /// Discard what an earlier demo left in the output folder instead of resuming it.
+    #[arg(long)]
+    pub fresh: bool,
+}
 
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("powerjam demo is not available in this build yet")
+/// One built-in scene: the system, the relaxed protocol and the fit window.
+#[derive(Clone, Debug, Serialize)]
+pub struct Scene {
+    pub name: &'static str,
+    pub dim: usize,
+    pub beta: f64,
+    pub lambda: f64,
+    pub n_big: usize,
+    pub phi0: f64,
+    pub seed: u64,
+    pub dt: f64,
+    pub pressure: f64,
+    pub tol_p: f64,
+    pub tol_ke: f64,
+    pub max_steps: u64,
+    /// Explicit fit window (None: the scene is too small to have a fractal regime).
+    pub window: Option<(f64, f64)>,
+    /// What the paper reports for the nearest system, for the report.
+    pub paper: &'static str,
+}
+
+/// The demo's scenes: the full ones (about two minutes on two cores) or the quick ones.
+///
+/// Δt = 0.2 is a quarter of the critical step of the lightest contact (Δt_c = 0.90 for two
+/// D = 1 spheres of density 1) and below the engine's stability limit Δt_c/√z_max; τ follows from
+/// Δt by the barostat's stability rule. The 2d scene is the largest that nearly jams in the time:
+/// its backbone relaxes on the time scale of its heaviest disks (mass ∝ λ³), which is why the
+/// paper's λ = 200 runs took millions of steps.
+pub fn scenes(quick: bool) -> Vec<Scene> {
+    let tau = std::f64::consts::TAU;
+    let quick_note = "(quick scene: too small and too short to compare with the paper)";
+    let scene = |name, dim, beta, lambda, n_big, phi0, max_steps, window, paper| Scene {
+        name,
+        dim,
+        beta,
+        lambda,
+        n_big,
+        phi0,
+        seed: 3,
+        dt: 0.2,
+        pressure: 1e-4,
+        tol_p: 1e-2,
+        tol_ke: 1e-9,
+        max_steps,
+        window,
+        paper,
+    };
+    if quick {
+        return vec![
+            scene(
+                "2d-quick",
+                2,
+                2.5,
+                8.0,
+                2,
+                0.45,
+                100_000,
+                Some((tau / 8.0, 1.5)),
+                quick_note,
+            ),
+            scene("3d-quick", 3, 3.3, 3.0, 4, 0.3, 60_000, None, quick_note),
+        ];
+    }
+    vec![
+        scene(
+            "2d-beta2.5-lambda32",
+            2,
+            2.5,
+            32.0,
+            3,
+            0.45,
+            400_000,
+            // from 2π/λ, where the largest disks stop setting the structure, to below the
+            // first peak of the smallest
+            Some((tau / 32.0, 0.9)),
+            "Table 1, d = 2, β = 2.5, λ = 200 (5,020,131 disks): ρ = 0.950, ρ_NR = 0.918, \
+             φ_R = 0.420, d_f = 1.28 ± 0.01",
+        ),
+        scene(
+            "3d-beta3.3-lambda5",
+            3,
+            3.3,
+            5.0,
+            10,
+            0.3,
+            200_000,
+            // 2π/λ = 1.26 lies above the first peak: no fractal regime, as the paper finds
+            // already at λ = 32
+            None,
+            "Table 1, d = 3, β = 3.3, λ = 32 (232,797 spheres): ρ = 0.818, ρ_NR = 0.738, \
+             φ_R = 0.810, no d_f (\"the fractal range is insufficient\")",
+        ),
+    ]
+}
+
+/// What the demo found for one scene (report.json).
+#[derive(Debug, Serialize)]
+pub struct SceneReport {
+    pub scene: Scene,
+    pub folder: String,
+    pub particles: u64,
+    pub n_big: u64,
+    pub halted: bool,
+    pub steps: u64,
+    pub jam_wall_seconds: f64,
+    pub resumed_from_step: Option<u64>,
+    /// Backbone KE/N at the end of the run (the halt's test quantity).
+    pub ke_backbone: f64,
+    /// Change of the packing fraction over the last fifth of the run: how settled the
+    /// structure is when the halt was not reached.
+    pub rho_drift_last_fifth: f64,
+    pub rho: f64,
+    pub rho_nr: f64,
+    pub phi_r: f64,
+    pub z: f64,
+    pub z_nr: f64,
+    pub isostatic_contacts: u64,
+    pub contacts_nr: u64,
+    pub max_overlap: f64,
+    /// Explicit-window fits: (all particles, non-rattlers).
+    pub fit_all: Option<Value>,
+    pub fit_nr: Option<Value>,
+    /// The automatic window search on the non-rattler S(q): its fit, or why it refused.
+    pub auto_fit: Result<Value, String>,
+    /// The commands that made this scene's files, in order.
+    pub commands: Vec<String>,
+    pub files: Vec<String>,
+}
+
+/// The whole report.
+#[derive(Debug, Serialize)]
+pub struct Report {
+    pub version: &'static str,
+    pub quick: bool,
+    pub threads: usize,
+    pub wall_seconds: f64,
+    pub scenes: Vec<SceneReport>,
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let t0 = std::time::Instant::now();
+    anyhow::ensure!(args.threads >= 1, "--threads must be at least 1");
+    if args.fresh && args.output.exists() {
+        std::fs::remove_dir_all(&args.output)
+            .with_context(|| format!("cannot remove {}", args.output.display()))?;
+    }
+    std::fs::create_dir_all(&args.output)
+        .with_context(|| format!("cannot create {}", args.output.display()))?;
+    let mut reports = Vec::new();
+    for scene in scenes(args.quick) {
+        eprintln!(
+            "\n== scene {}: {}d, β = {}, λ = {} ==",
+            scene.name, scene.dim, scene.beta, scene.lambda
+        );
+        let r = run_scene(&scene, &args.output.join(scene.name), args.threads)
+            .with_context(|| format!("demo scene {}", scene.name))?;
+        reports.push(r);
+    }
+    let report = Report {
+        version: env!("CARGO_PKG_VERSION"),
+        quick: args.quick,
+        threads: args.threads,
+        wall_seconds: t0.elapsed().as_secs_f64(),
+        scenes: reports,
+    };
+    crate::output::write_json(&args.output.join("report.json"), &report)?;
+    let md = markdown(&report);
+    crate::output::write_atomic(&args.output.join("report.md"), |w| {
+        std::io::Write::write_all(w, md.as_bytes())
+    })?;
+    eprintln!(
+        "\ndemo finished in {:.0} s; report in {}",
+        report.wall_seconds,
+        args.output.join("report.md").display()
+    );
+    print!("{md}");
+    Ok(())
+}
+
+/// A subcommand line (the words after `powerjam`) as the shell would show it.
+fn shell_line(words: &[String]) -> String {
+    let quoted: Vec<String> = words
+        .iter()
+        .map(|w| {
+            if w.is_empty() || w.contains([' ', '"', '\'', '[', ']', '*', '(', ')']) {
+                format!("'{w}'")
+            } else {
+                w.clone()
+            }
+        })
+        .collect();
+    format!("powerjam {}", quoted.join(" "))
+}
+
+/// Parses a subcommand line, echoing and recording it.
+fn parse(commands: &mut Vec<String>, words: &[String]) -> anyhow::Result<Cli> {
+    let line = shell_line(words);
+    eprintln!("$ {line}");
+    commands.push(line.clone());
+    Cli::try_parse_from(std::iter::once("powerjam".to_string()).chain(words.iter().cloned()))
+        .with_context(|| format!("demo built a bad command line: {line}"))
+}
+
+/// Runs a subcommand line, echoing and recording it.
+fn powerjam(commands: &mut Vec<String>, words: &[String]) -> anyhow::Result<()> {
+    crate::app::run(parse(commands, words)?)
+}
+
+/// `["a", "b"]` → owned words.
+fn words<const N: usize>(w: [&str; N]) -> Vec<String> {
+    w.iter().map(|s| s.to_string()).collect()
+}
+
+fn path_str(p: &Path) -> String {
+    p.display().to_string()
+}
+
+fn read_json(path: &Path) -> anyhow::Result<Value> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))
+}
+
+fn num(v: &Value, key: &str) -> f64 {
+    v.get(key).and_then(Value::as_f64).unwrap_or(f64::NAN)
+}
+
+fn int(v: &Value, key: &str) -> u64 {
+    v.get(key).and_then(Value::as_u64).unwrap_or(0)
+}
+
+fn run_scene(scene: &Scene, dir: &Path, threads: usize) -> anyhow::Result<SceneReport> {
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let f = |name: &str| path_str(&dir.join(name));
+    let mut cmds = Vec::new();
+    let jam_dir = dir.join("jam");
+    let checkpoint = jam_dir.join("checkpoint.bin");
+    let resuming = checkpoint.is_file();
+
+    // 1. sizes and the dilute start (deterministic in the seed, so redoing it is harmless)
+    let mut gen = words(["generate", "--dim"]);
+    gen.extend([
+        scene.dim.to_string(),
+        "--beta".into(),
+        scene.beta.to_string(),
+        "--lambda".into(),
+        scene.lambda.to_string(),
+        "--n-big".into(),
+        scene.n_big.to_string(),
+        "--phi0".into(),
+        scene.phi0.to_string(),
+        "--seed".into(),
+        scene.seed.to_string(),
+        "-o".into(),
+        f("initial.data"),
+    ]);
+    // run through the library entry point to keep its summary for the report
+    let gen_json = dir.join("generate.json");
+    let crate::app::Command::Generate(gen_args) = parse(&mut cmds, &gen)?.command else {
+        unreachable!("a generate command line parses as generate")
+    };
+    let summary = crate::app::generate::generate(&gen_args)?;
+    crate::output::write_json(&gen_json, &summary)?;
+
+    // 2. jam at constant pressure with the native engine (resumes an interrupted run)
+    let mut jam = vec!["jam".to_string(), f("initial.data")];
+    jam.extend([
+        "--dt".into(),
+        scene.dt.to_string(),
+        "--pressure".into(),
+        format!("{:e}", scene.pressure),
+        "--tol-p".into(),
+        format!("{:e}", scene.tol_p),
+        "--halt-ke".into(),
+        "backbone".into(),
+        "--tol-ke".into(),
+        format!("{:e}", scene.tol_ke),
+        "--max-steps".into(),
+        scene.max_steps.to_string(),
+        "--thermo-every".into(),
+        (scene.max_steps / 200).max(100).to_string(),
+        "--threads".into(),
+        threads.to_string(),
+        "--checkpoint-every".into(),
+        "10".into(),
+        "-o".into(),
+        path_str(&jam_dir),
+    ]);
+    if resuming {
+        jam.push("--resume".into());
+    }
+    powerjam(&mut cmds, &jam)?;
+    let jam_summary = read_json(&jam_dir.join("summary.json"))?;
+    let (ke_backbone, rho_drift) = settling(&jam_dir.join("thermo.csv"))?;
+
+    // 3. contacts and rattlers of the final state
+    let final_dump = path_str(&jam_dir.join("final.dump"));
+    let mut ratt = vec!["rattlers".to_string(), final_dump];
+    ratt.extend([
+        "-o".into(),
+        f("rattlers.dump"),
+        "--stats".into(),
+        f("rattlers.json"),
+        "--bins-csv".into(),
+        f("rattlers_by_size.csv"),
+    ]);
+    powerjam(&mut cmds, &ratt)?;
+    let stats = read_json(&dir.join("rattlers.json"))?;
+
+    // an unjammed state can have no backbone at all: then there is no non-rattler S(q)
+    let backbone = int(&stats, "non_rattlers") > 0;
+    let sets: &[&str] = if backbone { &["all", "nr"] } else { &["all"] };
+
+    // 4. S(q) of all particles and of the non-rattlers (the dump's `rattler` column)
+    for which in sets {
+        let mut sq = vec![
+            "sq".to_string(),
+            f("rattlers.dump"),
+            "-o".into(),
+            f(&format!("sq_{which}.csv")),
+        ];
+        // twice the default resolution: more points in a fit window of well under a decade
+        sq.extend(["--bins-per-decade".into(), "20".into()]);
+        if *which == "nr" {
+            sq.push("--exclude-rattlers".into());
+        }
+        powerjam(&mut cmds, &sq)?;
+    }
+
+    // 5. d_f: the scene's window, and the automatic search, which may refuse
+    let mut fits = [None, None];
+    if let Some((a, b)) = scene.window {
+        for (k, which) in sets.iter().enumerate() {
+            let mut fit = vec!["fit".to_string(), f(&format!("sq_{which}.csv"))];
+            fit.extend([
+                "--qmin".into(),
+                format!("{a:.4}"),
+                "--qmax".into(),
+                format!("{b}"),
+                "-o".into(),
+                f(&format!("fit_{which}.json")),
+            ]);
+            powerjam(&mut cmds, &fit)?;
+            fits[k] = Some(read_json(&dir.join(format!("fit_{which}.json")))?);
+        }
+    }
+    let last = sets[sets.len() - 1];
+    let mut auto = vec!["fit".to_string(), f(&format!("sq_{last}.csv"))];
+    auto.extend([
+        "--auto".into(),
+        "--lambda".into(),
+        scene.lambda.to_string(),
+        "-o".into(),
+        f("fit_auto.json"),
+    ]);
+    let auto_path = dir.join("fit_auto.json");
+    let _ = std::fs::remove_file(&auto_path);
+    let auto_fit = match powerjam(&mut cmds, &auto) {
+        Ok(()) => Ok(read_json(&auto_path)?),
+        Err(e) => {
+            // the refusal is a result: the scene has no fractal regime this search accepts
+            let msg = format!("{e:#}");
+            eprintln!("  (refused: {msg})");
+            Err(msg)
+        }
+    };
+
+    // 6. charts
+    let mut plot = vec!["plot".to_string(), "sq".into()];
+    for which in sets {
+        plot.push(f(&format!("sq_{which}.csv")));
+    }
+    plot.extend(["--label".into(), "all particles".into()]);
+    if backbone {
+        plot.extend(["--label".into(), "non-rattlers".into()]);
+    }
+    plot.extend([
+        "--title".into(),
+        format!(
+            "S(q), {}d, β = {}, λ = {}, {} particles",
+            scene.dim,
+            scene.beta,
+            scene.lambda,
+            int(&jam_summary, "particles")
+        ),
+    ]);
+    match scene.window {
+        Some((a, b)) => plot.extend([
+            "--qmin".into(),
+            format!("{a:.4}"),
+            "--qmax".into(),
+            format!("{b}"),
+        ]),
+        None => plot.push("--no-fit".into()),
+    }
+    plot.extend(["-o".into(), f("sq.png")]);
+    powerjam(&mut cmds, &plot)?;
+    let thermo = path_str(&jam_dir.join("thermo.csv"));
+    let mut phi = vec!["plot".to_string(), "series".into(), thermo.clone()];
+    phi.extend(words(["--x", "Step", "--y", "v_phi", "-o"]));
+    phi.push(f("packing_fraction.png"));
+    powerjam(&mut cmds, &phi)?;
+    let mut ke = vec!["plot".to_string(), "series".into(), thermo];
+    ke.extend(words([
+        "--x",
+        "Step",
+        "--y",
+        "v_keatom",
+        "--y",
+        "v_kebbN",
+        "--together",
+        "--log-y",
+        "-o",
+    ]));
+    ke.push(f("kinetic_energy.png"));
+    powerjam(&mut cmds, &ke)?;
+
+    let mut files = vec![
+        "initial.data",
+        "generate.json",
+        "jam/thermo.csv",
+        "jam/final.data",
+        "jam/final.dump",
+        "jam/summary.json",
+        "rattlers.dump",
+        "rattlers.json",
+        "rattlers_by_size.csv",
+        "sq_all.csv",
+        "sq.png",
+        "packing_fraction.png",
+        "kinetic_energy.png",
+    ];
+    if backbone {
+        files.push("sq_nr.csv");
+    }
+    if scene.window.is_some() {
+        files.push("fit_all.json");
+        if backbone {
+            files.push("fit_nr.json");
+        }
+    }
+    if auto_fit.is_ok() {
+        files.push("fit_auto.json");
+    }
+    let [fit_all, fit_nr] = fits;
+    Ok(SceneReport {
+        scene: scene.clone(),
+        folder: path_str(dir),
+        particles: int(&jam_summary, "particles"),
+        n_big: summary.n_big as u64,
+        halted: jam_summary
+            .get("halted")
+            .and_then(Value::as_bool)
+            .unwrap_or(false),
+        steps: int(&jam_summary, "steps"),
+        jam_wall_seconds: num(&jam_summary, "wall_seconds"),
+        resumed_from_step: jam_summary.get("resumed_from_step").and_then(Value::as_u64),
+        ke_backbone,
+        rho_drift_last_fifth: rho_drift,
+        rho: num(&stats, "rho"),
+        rho_nr: num(&stats, "rho_nr"),
+        phi_r: num(&stats, "phi_r"),
+        z: num(&stats, "z"),
+        z_nr: num(&stats, "z_nr"),
+        isostatic_contacts: int(&stats, "isostatic_contacts"),
+        contacts_nr: int(&stats, "contacts_nr"),
+        max_overlap: num(&stats, "max_overlap"),
+        fit_all,
+        fit_nr,
+        auto_fit,
+        commands: cmds,
+        files: files.into_iter().map(String::from).collect(),
+    })
+}
+
+/// The last backbone KE/N and the packing-fraction change over the last fifth of the steps.
+fn settling(thermo: &Path) -> anyhow::Result<(f64, f64)> {
+    let (names, cols) = crate::app::plot::read_numeric_csv(thermo)?;
+    let col = |name: &str| -> anyhow::Result<&Vec<f64>> {
+        names
+            .iter()
+            .position(|n| n == name)
+            .and_then(|k| cols[k].as_ref())
+            .with_context(|| format!("{}: no numeric column {name}", thermo.display()))
+    };
+    let (step, phi, ke) = (col("Step")?, col("v_phi")?, col("v_kebbN")?);
+    let (Some(&last), Some(&rho)) = (step.last(), phi.last()) else {
+        anyhow::bail!("{}: no thermo rows", thermo.display());
+    };
+    let from = last - last / 5.0;
+    let k = step.iter().position(|&s| s >= from).unwrap_or(0);
+    Ok((ke.last().copied().unwrap_or(f64::NAN), rho - phi[k]))
+}
+
+fn fit_text(fit: &Option<Value>) -> String {
+    match fit {
+        Some(v) => format!(
+            "{:.3} ± {:.3} over {:.3} ≤ q ≤ {:.3} ({:.2} decades)",
+            num(v, "d_f"),
+            num(v, "uncertainty"),
+            num(v, "q_min"),
+            num(v, "q_max"),
+            num(v, "decades")
+        ),
+        None => "— (no window: the scene has no fractal regime)".into(),
+    }
+}
+
+/// The human-readable report.
+pub fn markdown(r: &Report) -> String {
+    let mut s = String::new();
+    s.push_str(&format!(
+        "# powerjam demo{}\n\npowerjam {}, {} thread(s), {:.0} s in all. Each scene was generated, \
+         jammed at constant pressure by the native engine, analysed for contacts and rattlers, \
+         its S(q) computed with and without rattlers and d_f fitted; the commands are listed so \
+         that every number can be reproduced or scaled up.\n\n\
+         The demo relaxes the paper's protocol to fit in minutes (larger Δt, 1 % pressure \
+         tolerance, backbone kinetic-energy halt, a step budget); the force law and the barostat \
+         are the paper's.\n",
+        if r.quick { " (quick scenes)" } else { "" },
+        r.version,
+        r.threads,
+        r.wall_seconds
+    ));
+    for sc in &r.scenes {
+        let p = &sc.scene;
+        s.push_str(&format!(
+            "\n## {} — {}d, β = {}, λ = {}\n\n",
+            p.name, p.dim, p.beta, p.lambda
+        ));
+        s.push_str(&format!(
+            "- particles: {} ({} with D > 0.95λ), dilute start at φ0 = {}, seed {}\n",
+            sc.particles, sc.n_big, p.phi0, p.seed
+        ));
+        s.push_str(&format!(
+            "- jamming: p_a = {:e}, Δt = {}, halt when every stress component is within {} % of \
+             p_a and the backbone KE/N < {:e}: {} after {} steps ({:.1} s{})\n",
+            p.pressure,
+            p.dt,
+            p.tol_p * 100.0,
+            p.tol_ke,
+            if sc.halted {
+                "**halted**"
+            } else {
+                "**not halted, step budget spent** (the state is near, not at, jamming)"
+            },
+            sc.steps,
+            sc.jam_wall_seconds,
+            match sc.resumed_from_step {
+                Some(k) => format!(", this invocation resumed at step {k}"),
+                None => String::new(),
+            }
+        ));
+        if !sc.halted {
+            s.push_str(&format!(
+                "- at the end: backbone KE/N = {:.2e}; ρ changed by {:+.1e} over the last fifth of \
+                 the steps\n",
+                sc.ke_backbone, sc.rho_drift_last_fifth
+            ));
+        }
+        s.push_str(&format!(
+            "- packing fraction ρ = {:.4}, non-rattler ρ_NR = {:.4}, rattler fraction φ_R = {:.4}\n",
+            sc.rho, sc.rho_nr, sc.phi_r
+        ));
+        s.push_str(&format!(
+            "- contacts per particle Z = {:.3}, among non-rattlers Z_NR = {:.3} ({} contacts against \
+             {} for isostaticity); largest overlap {:.2e} σ\n",
+            sc.z, sc.z_nr, sc.contacts_nr, sc.isostatic_contacts, sc.max_overlap
+        ));
+        s.push_str(&format!(
+            "- d_f, all particles: {}\n",
+            fit_text(&sc.fit_all)
+        ));
+        if sc.contacts_nr == 0 && sc.phi_r >= 1.0 {
+            s.push_str("- d_f, non-rattlers: — (every particle is a rattler: the run ended before a backbone formed)\n");
+        } else {
+            s.push_str(&format!("- d_f, non-rattlers: {}\n", fit_text(&sc.fit_nr)));
+        }
+        match &sc.auto_fit {
+            Ok(v) => s.push_str(&format!(
+                "- automatic window search: {}\n",
+                fit_text(&Some(v.clone()))
+            )),
+            Err(e) => s.push_str(&format!("- automatic window search refused: {e}\n")),
+        }
+        s.push_str(&format!("- the paper, for comparison: {}\n", p.paper));
+        s.push_str(&format!(
+            "\nFiles in `{}`: {}.\n\nCommands:\n\n```sh\n{}\n```\n",
+            sc.folder,
+            sc.files
+                .iter()
+                .map(|f| format!("`{f}`"))
+                .collect::<Vec<_>>()
+                .join(", "),
+            sc.commands.join("\n")
+        ));
+    }
+    s
 }

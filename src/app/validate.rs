@@ -35,6 +35,7 @@ pub struct Args {
     /// Output folder.
     #[arg(short, long)]
     pub output: PathBuf,
+    /// Print the comparison as JSON on stdout.
     #[arg(long)]
     pub json: bool,
 }

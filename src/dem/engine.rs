@@ -729,7 +729,9 @@ impl<const D: usize> Engine<D> {
         }
         let net = crate::contacts::ContactNetwork::from_pairs(n, 0.0, pairs, overlaps)
             .expect("the Verlet list holds distinct in-range pairs");
-        crate::contacts::Rattlers::compute(&net, D + 1).flags().to_vec()
+        crate::contacts::Rattlers::compute(&net, D + 1)
+            .flags()
+            .to_vec()
     }
 
     fn kinetic(&self) -> KineticEnergy {
