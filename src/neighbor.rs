@@ -189,18 +189,31 @@ impl<const D: usize> BinGrid<D> {
                 span[a] = k;
             }
         }
-        let total: usize = span.iter().product();
-        for k in 0..total {
-            let mut m = k;
+        // an odometer over the candidates, axis 0 fastest: no integer division in the loop
+        // (this runs for every particle and collection at every build)
+        let mut stride = [1usize; D];
+        for a in 1..D {
+            stride[a] = stride[a - 1] * self.n[a - 1];
+        }
+        let mut idx = [0usize; D];
+        loop {
             let mut f = 0;
-            let mut stride = 1;
             for a in 0..D {
-                let off = m % span[a];
-                m /= span[a];
-                f += cand[a][off] * stride;
-                stride *= self.n[a];
+                f += cand[a][idx[a]] * stride[a];
             }
             out.push(f);
+            let mut a = 0;
+            loop {
+                if a == D {
+                    return;
+                }
+                idx[a] += 1;
+                if idx[a] < span[a] {
+                    break;
+                }
+                idx[a] = 0;
+                a += 1;
+            }
         }
     }
 

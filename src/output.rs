@@ -19,19 +19,7 @@ pub fn write_atomic<F>(path: &Path, body: F) -> Result<()>
 where
     F: FnOnce(&mut BufWriter<&mut fs::File>) -> std::io::Result<()>,
 {
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
-    if !dir.is_dir() {
-        return Err(Error::io(
-            path,
-            std::io::Error::new(
-                std::io::ErrorKind::NotFound,
-                format!("output folder {} does not exist", dir.display()),
-            ),
-        ));
-    }
+    let dir = output_folder(path)?;
     let mut tmp = tempfile::Builder::new()
         .prefix(&format!(
             ".{}.",
@@ -51,6 +39,25 @@ where
     tmp.as_file().sync_all().map_err(|e| Error::io(path, e))?;
     tmp.persist(path).map_err(|e| Error::io(path, e.error))?;
     Ok(())
+}
+
+/// The folder `path` will be written in (its parent, or `.`), which must exist: the temporary
+/// file of an atomic write goes there so that the final rename never crosses file systems.
+pub fn output_folder(path: &Path) -> Result<&Path> {
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    if !dir.is_dir() {
+        return Err(Error::io(
+            path,
+            std::io::Error::new(
+                std::io::ErrorKind::NotFound,
+                format!("output folder {} does not exist", dir.display()),
+            ),
+        ));
+    }
+    Ok(dir)
 }
 
 /// Writes a value as pretty JSON, atomically.

@@ -391,19 +391,7 @@ fn register_fonts() {
 }
 
 fn temp_sibling(path: &Path) -> Result<PathBuf> {
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    if !dir.is_dir() {
-        return Err(Error::io(
-            path,
-            std::io::Error::new(
-                std::io::ErrorKind::NotFound,
-                format!("output folder {} does not exist", dir.display()),
-            ),
-        ));
-    }
+    let dir = crate::output::output_folder(path)?;
     let name = path
         .file_name()
         .map(|s| s.to_string_lossy().to_string())

@@ -46,15 +46,7 @@ fn jam<const D: usize>(
     let mut params = JamParams::paper(D, 1e-4);
     params.halt_ke = HaltKe::All;
     params.tol_ke = 1e-10;
-    let spec = DeckSpec {
-        target,
-        params: params.clone(),
-        neighbor: NeighborStyle::Multi,
-        d_min: p.diameters.iter().cloned().fold(f64::INFINITY, f64::min),
-        d_max: p.diameters.iter().cloned().fold(0.0, f64::max),
-        data: "in.data".into(),
-        out: "jam".into(),
-    };
+    let spec = DeckSpec::for_packing(target, params.clone(), NeighborStyle::Multi, p);
     let out = lmp.run(&spec.render().unwrap(), dir, &[], 1).unwrap();
     assert!(
         out.log.contains("Fix halt condition for fix-id stop met"),

@@ -65,15 +65,7 @@ fn jam_to_halt<const D: usize>(
 ) -> Vec<(String, f64)> {
     let lmp = lammps(target);
     write_data(&dir.join("in.data"), p, "powerjam test").unwrap();
-    let spec = DeckSpec {
-        target,
-        params: params.clone(),
-        neighbor: NeighborStyle::Multi,
-        d_min: p.diameters.iter().cloned().fold(f64::INFINITY, f64::min),
-        d_max: p.diameters.iter().cloned().fold(0.0, f64::max),
-        data: "in.data".into(),
-        out: "jam".into(),
-    };
+    let spec = DeckSpec::for_packing(target, params.clone(), NeighborStyle::Multi, p);
     let out = lmp.run(&spec.render().unwrap(), dir, &[], 1).unwrap();
     assert!(
         out.log.contains("Fix halt condition for fix-id stop met"),

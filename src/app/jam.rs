@@ -365,20 +365,10 @@ fn run_lammps(args: &Args, target: Target) -> anyhow::Result<Summary> {
     let loaded = args.input.load()?;
     let dim = loaded.packing.dim();
     let params = args.protocol.params(dim);
-    let (dmin, dmax, n) = crate::with_packing!(&loaded.packing, p => (
-        p.diameters.iter().cloned().fold(f64::INFINITY, f64::min),
-        p.diameters.iter().cloned().fold(0.0, f64::max),
+    let (spec, n) = crate::with_packing!(&loaded.packing, p => (
+        DeckSpec::for_packing(target, params.clone(), args.neighbor, p),
         p.len()
     ));
-    let spec = DeckSpec {
-        target,
-        params: params.clone(),
-        neighbor: args.neighbor,
-        d_min: dmin,
-        d_max: dmax,
-        data: "in.data".into(),
-        out: "jam".into(),
-    };
     let deck = spec.render()?;
     let lmp = Lammps::find(target)?;
     let work = args.output.join("lammps");

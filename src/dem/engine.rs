@@ -649,9 +649,14 @@ impl<const D: usize> Engine<D> {
             &mut self.f,
             &mut self.scratch,
         );
-        let sums = self
-            .pool
-            .install(|| force::compute(law, p, list, codes, shifts, f, scratch, chunks, stats));
+        // one chunk runs on the calling thread: handing it to the pool's worker would cost a
+        // wake-up per step and leave p and f in the other core's cache for the kicks
+        let sums = if chunks > 1 {
+            self.pool
+                .install(|| force::compute(law, p, list, codes, shifts, f, scratch, chunks, stats))
+        } else {
+            force::compute(law, p, list, codes, shifts, f, scratch, chunks, stats)
+        };
         self.virial = sums.virial;
         if stats {
             self.last_stats = sums;

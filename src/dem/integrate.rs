@@ -42,8 +42,20 @@ pub fn initial<const D: usize>(
             for c in 0..D {
                 q.x[c] += dt * q.v[c];
             }
-            let u = q.x - (a * h[k] + b);
-            worst = worst.max(u.norm_squared());
+            // |x − (A x₀ + b)|², summed in nalgebra's order (A x₀ column by column, then + b)
+            // but unrolled over the const dimension
+            let mut u2 = 0.0;
+            for r in 0..D {
+                let mut y = a[(r, 0)] * h[k][0];
+                for c in 1..D {
+                    y += a[(r, c)] * h[k][c];
+                }
+                let d = q.x[r] - (y + b[r]);
+                u2 += d * d;
+            }
+            if u2 > worst {
+                worst = u2;
+            }
         }
         worst
     };

@@ -91,6 +91,26 @@ fn num(x: f64) -> String {
 }
 
 impl DeckSpec {
+    /// The deck for `packing`: its diameter range sets the neighbor collections; it reads
+    /// `in.data` and writes `jam.*` unless `-var data` / `-var out` say otherwise.
+    pub fn for_packing<const D: usize>(
+        target: Target,
+        params: JamParams,
+        neighbor: NeighborStyle,
+        packing: &crate::packing::Packing<D>,
+    ) -> Self {
+        let d = &packing.diameters;
+        DeckSpec {
+            target,
+            params,
+            neighbor,
+            d_min: d.iter().copied().fold(f64::INFINITY, f64::min),
+            d_max: d.iter().copied().fold(0.0, f64::max),
+            data: "in.data".into(),
+            out: "jam".into(),
+        }
+    }
+
     /// Checks the combination: valid protocol parameters, diameters, and features the target has.
     pub fn validate(&self) -> Result<()> {
         self.params.validate()?;
