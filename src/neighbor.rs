@@ -159,8 +159,8 @@ impl<const D: usize> BinGrid<D> {
     /// A neighbouring slab along axis `a` is skipped when the particle is farther than `reach`
     /// from it (perpendicular distance `f · wₐ/nₐ` to the face at fraction `f` of its bin): no
     /// partner in that slab can be within `reach`.
-    fn stencil(&self, s: &Vector<D>, widths: &Vector<D>, reach: f64, out: &mut Vec<usize>) {
-        out.clear();
+    fn stencil(&self, s: &Vector<D>, widths: &Vector<D>, reach: f64, out: &mut Stencil) {
+        out.len = 0;
         let c = bin_coords(&self.n, s);
         // per axis: the distinct neighbouring bin coordinates (wrapped without divisions)
         let mut cand = [[0usize; 3]; D];
@@ -201,7 +201,8 @@ impl<const D: usize> BinGrid<D> {
             for a in 0..D {
                 f += cand[a][idx[a]] * stride[a];
             }
-            out.push(f);
+            out.bins[out.len] = f;
+            out.len += 1;
             let mut a = 0;
             loop {
                 if a == D {
@@ -220,6 +221,26 @@ impl<const D: usize> BinGrid<D> {
     fn bin(&self, b: usize) -> (&[u32], &[(Vector<D>, f64)]) {
         let r = self.start[b] as usize..self.start[b + 1] as usize;
         (&self.members[r.clone()], &self.data[r])
+    }
+}
+
+/// The bins of one stencil: at most 3 per axis, so 27 in 3d (a fixed array: this is filled
+/// for every particle and collection at every build).
+struct Stencil {
+    bins: [usize; 27],
+    len: usize,
+}
+
+impl Stencil {
+    fn new() -> Self {
+        Stencil {
+            bins: [0; 27],
+            len: 0,
+        }
+    }
+
+    fn bins(&self) -> &[usize] {
+        &self.bins[..self.len]
     }
 }
 
@@ -360,7 +381,7 @@ impl<const D: usize> NeighborList<D> {
                 let mut list = Vec::new();
                 let mut codes = Vec::new();
                 let mut codes_ok = true;
-                let mut stencil = Vec::with_capacity(27);
+                let mut stencil = Stencil::new();
                 for &i in idx {
                     let before = list.len();
                     let ci = class[i] as usize;
@@ -370,7 +391,7 @@ impl<const D: usize> NeighborList<D> {
                     for (cj, grid) in grids.iter().enumerate().skip(ci) {
                         let reach = 0.5 * (di + collections.upper[cj]) + skin;
                         grid.stencil(&si, &widths, reach, &mut stencil);
-                        for &b in &stencil {
+                        for &b in stencil.bins() {
                             let (ids, data) = grid.bin(b);
                             for (&j, &(sj, dj)) in ids.iter().zip(data) {
                                 let j = j as usize;

@@ -36,8 +36,9 @@ pub struct Args {
     /// Tiny scenes and short runs (seconds): checks that the pipeline works, not the physics.
     #[arg(long)]
     pub quick: bool,
-    /// Threads of the engine.
-    #[arg(long, default_value_t = 2)]
+    /// Threads of the engine (below about 10,000 particles one thread is the faster: the
+    /// parallel joins of every step cost more than they save).
+    #[arg(long, default_value_t = 1)]
     pub threads: usize,
     /// Discard what an earlier demo left in the output folder instead of resuming it.
     #[arg(long)]
@@ -59,23 +60,27 @@ pub struct Scene {
     pub tol_p: f64,
     pub tol_ke: f64,
     pub max_steps: u64,
+    /// Verlet skin: a performance setting only (the list holds every pair within reach either
+    /// way); the compressing 2d scene rebuilds a third as often with 1.0 as with 0.3.
+    pub skin: f64,
     /// Explicit fit window (None: the scene is too small to have a fractal regime).
     pub window: Option<(f64, f64)>,
     /// What the paper reports for the nearest system, for the report.
     pub paper: &'static str,
 }
 
-/// The demo's scenes: the full ones (about two minutes on two cores) or the quick ones.
+/// The demo's scenes: the full ones (about 100 s on one core of the reference box) or the
+/// quick ones (seconds).
 ///
 /// Δt = 0.2 is a quarter of the critical step of the lightest contact (Δt_c = 0.90 for two
 /// D = 1 spheres of density 1) and below the engine's stability limit Δt_c/√z_max; τ follows from
-/// Δt by the barostat's stability rule. The 2d scene is the largest that nearly jams in the time:
+/// Δt by the barostat's stability rule. The 2d scene is about the largest that jams in the time:
 /// its backbone relaxes on the time scale of its heaviest disks (mass ∝ λ³), which is why the
 /// paper's λ = 200 runs took millions of steps.
 pub fn scenes(quick: bool) -> Vec<Scene> {
     let tau = std::f64::consts::TAU;
     let quick_note = "(quick scene: too small and too short to compare with the paper)";
-    let scene = |name, dim, beta, lambda, n_big, phi0, max_steps, window, paper| Scene {
+    let scene = |name, dim, beta, lambda, n_big, phi0, max_steps, skin, window, paper| Scene {
         name,
         dim,
         beta,
@@ -88,6 +93,7 @@ pub fn scenes(quick: bool) -> Vec<Scene> {
         tol_p: 1e-2,
         tol_ke: 1e-9,
         max_steps,
+        skin,
         window,
         paper,
     };
@@ -101,10 +107,13 @@ pub fn scenes(quick: bool) -> Vec<Scene> {
                 2,
                 0.45,
                 100_000,
+                1.0,
                 Some((tau / 8.0, 1.5)),
                 quick_note,
             ),
-            scene("3d-quick", 3, 3.3, 3.0, 4, 0.3, 60_000, None, quick_note),
+            scene(
+                "3d-quick", 3, 3.3, 3.0, 4, 0.3, 60_000, 0.3, None, quick_note,
+            ),
         ];
     }
     vec![
@@ -116,6 +125,7 @@ pub fn scenes(quick: bool) -> Vec<Scene> {
             3,
             0.45,
             400_000,
+            1.0,
             // from 2π/λ, where the largest disks stop setting the structure, to below the
             // first peak of the smallest
             Some((tau / 32.0, 0.9)),
@@ -130,6 +140,7 @@ pub fn scenes(quick: bool) -> Vec<Scene> {
             10,
             0.3,
             200_000,
+            0.3,
             // 2π/λ = 1.26 lies above the first peak: no fractal regime, as the paper finds
             // already at λ = 32
             None,
@@ -323,6 +334,8 @@ fn run_scene(scene: &Scene, dir: &Path, threads: usize) -> anyhow::Result<SceneR
         format!("{:e}", scene.tol_ke),
         "--max-steps".into(),
         scene.max_steps.to_string(),
+        "--skin".into(),
+        scene.skin.to_string(),
         "--thermo-every".into(),
         (scene.max_steps / 200).max(100).to_string(),
         "--threads".into(),
@@ -561,8 +574,8 @@ pub fn markdown(r: &Report) -> String {
          its S(q) computed with and without rattlers and d_f fitted; the commands are listed so \
          that every number can be reproduced or scaled up.\n\n\
          The demo relaxes the paper's protocol to fit in minutes (larger Δt, 1 % pressure \
-         tolerance, backbone kinetic-energy halt, a step budget); the force law and the barostat \
-         are the paper's.\n",
+         tolerance, backbone kinetic-energy halt, a step budget, a larger Verlet skin in 2d); the \
+         force law and the barostat are the paper's.\n",
         if r.quick { " (quick scenes)" } else { "" },
         r.version,
         r.threads,
