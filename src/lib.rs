@@ -12,6 +12,10 @@
 //! computes a z it does not have. [`packing::AnyPacking`] carries the dimension learned at run
 //! time to the code paths that need it.
 
+// Numeric kernels index several per-axis arrays by one axis variable, and `!(a <= b)` is how
+// this crate says "not below the bound, NaN included": both lints would rewrite them for the worse.
+#![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod app;
 pub mod cell;
 pub mod contacts;
