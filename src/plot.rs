@@ -231,6 +231,9 @@ impl Chart {
                     .y_desc(&self.y_label)
                     .label_style(("sans-serif", 15))
                     .axis_desc_style(("sans-serif", 17))
+                    // plotters crowds a log axis's light lines at some decades into a grey band
+                    .max_light_lines(2)
+                    .light_line_style(BLACK.mix(0.06))
                     .x_label_formatter(&|v| tick(*v))
                     .y_label_formatter(&|v| tick(*v))
                     .draw()
