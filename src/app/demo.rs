@@ -72,7 +72,7 @@ pub struct Scene {
 /// The demo's scenes: the full ones (about 100 s on one core of the reference box) or the
 /// quick ones (seconds).
 ///
-/// Δt = 0.2 is a quarter of the critical step of the lightest contact (Δt_c = 0.90 for two
+/// Δt = 0.2 is about a fifth of the critical step of the lightest contact (Δt_c = 0.90 for two
 /// D = 1 spheres of density 1) and below the engine's stability limit Δt_c/√z_max; τ follows from
 /// Δt by the barostat's stability rule. The 2d scene is about the largest that jams in the time:
 /// its backbone relaxes on the time scale of its heaviest disks (mass ∝ λ³), which is why the
