@@ -36,9 +36,9 @@ pub struct Args {
     /// Tiny scenes and short runs (seconds): checks that the pipeline works, not the physics.
     #[arg(long)]
     pub quick: bool,
-    /// Threads of the engine (below about 10,000 particles one thread is the faster: the
-    /// parallel joins of every step cost more than they save).
-    #[arg(long, default_value_t = 1)]
+    /// Threads of the engine (each thread count gives its own, bitwise reproducible,
+    /// trajectory).
+    #[arg(long, default_value_t = 2)]
     pub threads: usize,
     /// Discard what an earlier demo left in the output folder instead of resuming it.
     #[arg(long)]
@@ -69,7 +69,7 @@ pub struct Scene {
     pub paper: &'static str,
 }
 
-/// The demo's scenes: the full ones (about 100 s on one core of the reference box) or the
+/// The demo's scenes: the full ones (about 75 s on the two cores of the reference box) or the
 /// quick ones (seconds).
 ///
 /// Δt = 0.2 is about a fifth of the critical step of the lightest contact (Δt_c = 0.90 for two
@@ -124,7 +124,7 @@ pub fn scenes(quick: bool) -> Vec<Scene> {
             32.0,
             3,
             0.45,
-            400_000,
+            600_000,
             1.0,
             // from 2π/λ, where the largest disks stop setting the structure, to below the
             // first peak of the smallest

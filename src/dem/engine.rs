@@ -152,8 +152,9 @@ pub struct Progress {
     pub wall: Duration,
 }
 
-/// What the engine tells whoever drives it.
-pub trait Observer<const D: usize> {
+/// What the engine tells whoever drives it (`Send`: a multi-threaded run calls it from a worker
+/// of the engine's thread pool).
+pub trait Observer<const D: usize>: Send {
     /// Every halt-test interval.
     fn progress(&mut self, _p: &Progress) {}
     /// Every `thermo_every` steps, at step 0 and at the last step.
@@ -824,6 +825,17 @@ impl<const D: usize> Engine<D> {
 
     /// Runs until the halt test passes or `max_steps` is reached, reporting to `obs`.
     pub fn run(&mut self, obs: &mut dyn Observer<D>) -> Result<RunSummary> {
+        if !self.parallel() {
+            return self.run_steps(obs);
+        }
+        // the whole loop on a worker of the engine's pool: the parallel loops of each step then
+        // start in place instead of being handed from this thread to the pool several times a
+        // step (which cost more than a second thread gains below ~10,000 particles)
+        let pool = Arc::clone(&self.pool);
+        pool.install(|| self.run_steps(obs))
+    }
+
+    fn run_steps(&mut self, obs: &mut dyn Observer<D>) -> Result<RunSummary> {
         let start = Instant::now();
         let k = self.params.halt_every;
         let thermo_every = self.params.thermo_every;
@@ -892,9 +904,17 @@ impl<const D: usize> Engine<D> {
 
     /// Runs exactly `steps` more steps with no halt test or output (benchmarks, trajectories).
     pub fn advance(&mut self, steps: u64) -> Result<()> {
-        for _ in 0..steps {
-            self.step_once(false)?;
+        let go = |e: &mut Self| -> Result<()> {
+            for _ in 0..steps {
+                e.step_once(false)?;
+            }
+            Ok(())
+        };
+        if !self.parallel() {
+            return go(self);
         }
-        Ok(())
+        // on a worker of the pool, as in `run`
+        let pool = Arc::clone(&self.pool);
+        pool.install(|| go(self))
     }
 }
