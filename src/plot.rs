@@ -358,7 +358,14 @@ fn tick(v: f64) -> String {
     if a == 0.0 {
         "0".into()
     } else if !(1e-3..1e4).contains(&a) {
-        format!("{v:.0e}")
+        // three significant digits, trailing zeros dropped: 150000 → 1.5e5, not 2e5
+        let s = format!("{v:.2e}");
+        match s.split_once('e') {
+            Some((m, e)) if m.contains('.') => {
+                format!("{}e{e}", m.trim_end_matches('0').trim_end_matches('.'))
+            }
+            _ => s,
+        }
     } else {
         let s = format!("{v:.4}");
         s.trim_end_matches('0').trim_end_matches('.').to_string()
@@ -409,6 +416,15 @@ fn plot_error(path: &Path, e: impl std::fmt::Display) -> Error {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn tick_labels_keep_the_digits_that_tell_ticks_apart() {
+        assert_eq!(tick(150000.0), "1.5e5");
+        assert_eq!(tick(200000.0), "2e5");
+        assert_eq!(tick(-2.5e-5), "-2.5e-5");
+        assert_eq!(tick(0.25), "0.25");
+        assert_eq!(tick(0.0), "0");
+    }
 
     fn sample() -> Chart {
         let x: Vec<f64> = (1..50).map(|k| 0.01 * 1.1f64.powi(k)).collect();
