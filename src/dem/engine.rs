@@ -650,14 +650,9 @@ impl<const D: usize> Engine<D> {
             &mut self.f,
             &mut self.scratch,
         );
-        // one chunk runs on the calling thread: handing it to the pool's worker would cost a
-        // wake-up per step and leave p and f in the other core's cache for the kicks
-        let sums = if chunks > 1 {
-            self.pool
-                .install(|| force::compute(law, p, list, codes, shifts, f, scratch, chunks, stats))
-        } else {
-            force::compute(law, p, list, codes, shifts, f, scratch, chunks, stats)
-        };
+        let sums = self
+            .pool
+            .install(|| force::compute(law, p, list, codes, shifts, f, scratch, chunks, stats));
         self.virial = sums.virial;
         if stats {
             self.last_stats = sums;
@@ -825,14 +820,17 @@ impl<const D: usize> Engine<D> {
 
     /// Runs until the halt test passes or `max_steps` is reached, reporting to `obs`.
     pub fn run(&mut self, obs: &mut dyn Observer<D>) -> Result<RunSummary> {
-        if !self.parallel() {
-            return self.run_steps(obs);
-        }
-        // the whole loop on a worker of the engine's pool: the parallel loops of each step then
-        // start in place instead of being handed from this thread to the pool several times a
-        // step (which cost more than a second thread gains below ~10,000 particles)
+        self.in_pool(|e| e.run_steps(obs))
+    }
+
+    /// Runs `f` on a worker of the engine's pool, so that every `install` of a step starts in
+    /// place. Entered from outside, each of them would hand its work to the pool and wait: a
+    /// wake-up per parallel loop per step (more than a second thread gains below ~10,000
+    /// particles), and with one thread the forces computed on one core and the kicks on the
+    /// other, pulling p and f across the caches every step.
+    fn in_pool<R: Send>(&mut self, f: impl FnOnce(&mut Self) -> R + Send) -> R {
         let pool = Arc::clone(&self.pool);
-        pool.install(|| self.run_steps(obs))
+        pool.install(|| f(self))
     }
 
     fn run_steps(&mut self, obs: &mut dyn Observer<D>) -> Result<RunSummary> {
@@ -904,17 +902,11 @@ impl<const D: usize> Engine<D> {
 
     /// Runs exactly `steps` more steps with no halt test or output (benchmarks, trajectories).
     pub fn advance(&mut self, steps: u64) -> Result<()> {
-        let go = |e: &mut Self| -> Result<()> {
+        self.in_pool(|e| {
             for _ in 0..steps {
                 e.step_once(false)?;
             }
             Ok(())
-        };
-        if !self.parallel() {
-            return go(self);
-        }
-        // on a worker of the pool, as in `run`
-        let pool = Arc::clone(&self.pool);
-        pool.install(|| go(self))
+        })
     }
 }
