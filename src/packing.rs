@@ -184,6 +184,43 @@ pub fn sphere_mass(diameter: f64, density: f64) -> f64 {
     density * std::f64::consts::PI * diameter.powi(3) / 6.0
 }
 
+/// How particle masses scale with diameter. Masses do not enter the static force balance, so a
+/// jammed state does not depend on them; they set how fast damped dynamics get there. The paper
+/// uses unit density (`M ∝ D³`): the largest particles are λ³ times heavier than the smallest
+/// and the backbone relaxes on their slow time. The smallest particle keeps its paper mass in
+/// every choice, so the stable time step (set by the lightest contact) is unchanged.
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum,
+)]
+#[serde(rename_all = "lowercase")]
+pub enum Masses {
+    /// Unit density, `M = π D³/6` (the paper).
+    Paper,
+    /// `M ∝ D^(d−1)` (density `D^(d−4)`): mass in proportion to the contact surface, so every
+    /// particle's contact stiffness over mass is about the same.
+    Surface,
+    /// Every particle as heavy as the smallest (density `D⁻³`).
+    Equal,
+}
+
+impl Masses {
+    /// The LAMMPS per-atom density of a particle of diameter `d` in `dim` dimensions.
+    pub fn density(self, d: f64, dim: usize) -> f64 {
+        match self {
+            Masses::Paper => 1.0,
+            Masses::Surface => d.powi(dim as i32 - 4),
+            Masses::Equal => d.powi(-3),
+        }
+    }
+
+    /// Sets the densities of `packing` to this choice.
+    pub fn apply<const D: usize>(self, packing: &mut Packing<D>) {
+        for (rho, &d) in packing.densities.iter_mut().zip(&packing.diameters) {
+            *rho = self.density(d, D);
+        }
+    }
+}
+
 /// A packing of either dimension, for code paths that learn `D` at run time.
 #[derive(Clone, Debug, PartialEq)]
 pub enum AnyPacking {

@@ -40,6 +40,10 @@ pub struct Args {
     /// Packing fraction ρ at which to predict the jammed cell size L/λσ (e.g. Table 1's ρ).
     #[arg(long)]
     pub rho: Option<f64>,
+    /// Mass scaling written as per-atom densities: paper (ρ_m = 1), surface (M ∝ D^(d-1),
+    /// faster damped dynamics, same static states), equal.
+    #[arg(long, value_enum, default_value_t = crate::packing::Masses::Paper)]
+    pub masses: crate::packing::Masses,
     /// Output LAMMPS data file.
     #[arg(short, long)]
     pub output: PathBuf,
@@ -127,7 +131,9 @@ fn place_and_write<const D: usize>(
     n_big_required: usize,
     rng: &mut rand_chacha::ChaCha8Rng,
 ) -> anyhow::Result<Summary> {
-    let (packing, placement): (Packing<D>, _) = place_dilute::<D, _>(diameters, args.phi0, rng)?;
+    let (mut packing, placement): (Packing<D>, _) =
+        place_dilute::<D, _>(diameters, args.phi0, rng)?;
+    args.masses.apply(&mut packing);
     let title = format!(
         "powerjam generate: dim {D} beta {} lambda {} N {} seed {} phi0 {}",
         args.beta,

@@ -17,6 +17,7 @@ use serde::Serialize;
 
 use crate::app::deck::ProtocolArgs;
 use crate::app::input::InputArgs;
+use crate::dem::minimize::{MinimizeObserver, MinimizeParams, MinimizeRow, Minimizer};
 use crate::dem::{
     self, checkpoint, BarostatKind, Engine, EngineOptions, Observer, Progress, ThermoRow,
 };
@@ -39,6 +40,41 @@ pub enum EngineChoice {
     Lammps2024,
 }
 
+/// How the native engine reaches the jammed state.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    /// The paper's protocol: damped dynamics under the barostat, halted on pressure and KE.
+    Paper,
+    /// Enthalpy minimisation with the cell as degrees of freedom (preconditioned L-BFGS),
+    /// halted on the stresses and the force balance of every particle.
+    Minimize,
+}
+
+/// Settings of `--protocol minimize`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct MinimizeArgs {
+    /// Halt when max_i |F_i| / (p_a D_i^(d-1)) falls below this (minimize).
+    #[arg(long, default_value_t = 1e-3)]
+    pub tol_f: f64,
+    /// Upper bound on force evaluations (minimize).
+    #[arg(long, default_value_t = 2_000_000)]
+    pub max_evaluations: u64,
+    /// L-BFGS corrections kept (minimize).
+    #[arg(long, default_value_t = 10)]
+    pub memory: usize,
+    /// Largest particle move per iteration in smallest diameters (minimize; at most 1).
+    #[arg(long, default_value_t = 0.5)]
+    pub max_displacement: f64,
+    /// Largest strain step of the cell per iteration (minimize; at most 0.1).
+    #[arg(long, default_value_t = 0.05)]
+    pub max_strain: f64,
+    /// Evaluations without halving the best residual after which the cell is held fixed until
+    /// the structure is balanced (minimize; 0: never).
+    #[arg(long, default_value_t = 0)]
+    pub balance_after: u64,
+}
+
 /// Arguments of `powerjam jam`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -50,8 +86,17 @@ pub struct Args {
     /// Box control of the native engine (default: deform-pressure; `none` keeps the box).
     #[arg(long, value_enum)]
     pub barostat: Option<BarostatKind>,
+    /// How the native engine jams: the paper's damped dynamics, or enthalpy minimisation.
+    #[arg(long = "protocol", value_enum, default_value_t = Method::Paper)]
+    pub method: Method,
     #[command(flatten)]
     pub protocol: ProtocolArgs,
+    #[command(flatten)]
+    pub minimize: MinimizeArgs,
+    /// Replace the file's per-atom densities by this mass scaling before a --protocol paper run
+    /// (masses set the speed of the damped dynamics, not the static state).
+    #[arg(long, value_enum)]
+    pub masses: Option<crate::packing::Masses>,
     /// Threads of the native engine (results are bitwise reproducible for a given count).
     #[arg(long, default_value_t = 1)]
     pub threads: usize,
@@ -88,6 +133,7 @@ pub struct Args {
 #[derive(Debug, Serialize)]
 pub struct Summary {
     pub engine: EngineChoice,
+    pub protocol: Method,
     pub barostat: String,
     pub dim: usize,
     pub particles: usize,
@@ -105,6 +151,15 @@ pub struct Summary {
     pub neighbor_builds: Option<u64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub resumed_from_step: Option<u64>,
+    /// Force evaluations (minimize).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub evaluations: Option<u64>,
+    /// Final max_i |F_i| / (p_a D_i^(d-1)) (minimize).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub residual: Option<f64>,
+    /// The minimiser's settings (minimize).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub minimize: Option<MinimizeParams>,
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -146,6 +201,9 @@ fn barostat_name(kind: BarostatKind) -> String {
 }
 
 fn run_native(args: &Args) -> anyhow::Result<Summary> {
+    if args.method == Method::Minimize {
+        return run_minimize(args);
+    }
     let ckpt = args.output.join("checkpoint.bin");
     if args.resume && ckpt.is_file() {
         let dim = checkpoint::dimension(&ckpt)?;
@@ -179,7 +237,10 @@ fn options(args: &Args) -> EngineOptions {
     }
 }
 
-fn start_native<const D: usize>(args: &Args, packing: Packing<D>) -> anyhow::Result<Summary> {
+fn start_native<const D: usize>(args: &Args, mut packing: Packing<D>) -> anyhow::Result<Summary> {
+    if let Some(m) = args.masses {
+        m.apply(&mut packing);
+    }
     let params = args.protocol.params(D);
     let mut engine = Engine::new(&packing, &params, &options(args))?;
     let traj = args.output.join("traj.dump");
@@ -337,6 +398,7 @@ fn finish_native<const D: usize>(
     )?;
     Ok(Summary {
         engine: EngineChoice::Rust,
+        protocol: Method::Paper,
         barostat: barostat_name(engine.options().barostat),
         dim: D,
         particles: engine.len(),
@@ -354,6 +416,177 @@ fn finish_native<const D: usize>(
         timing: Some(out.summary.timing),
         neighbor_builds: Some(out.summary.neighbor_builds),
         resumed_from_step: resumed,
+        evaluations: None,
+        residual: None,
+        minimize: None,
+    })
+}
+
+impl Args {
+    /// The minimiser's parameters from the command line.
+    fn minimize_params(&self) -> MinimizeParams {
+        let mut p = MinimizeParams::new(self.protocol.pressure);
+        p.tol_p = self.protocol.tol_p;
+        p.tol_f = self.minimize.tol_f;
+        p.max_evaluations = self.minimize.max_evaluations;
+        p.memory = self.minimize.memory;
+        p.max_displacement = self.minimize.max_displacement;
+        p.max_strain = self.minimize.max_strain;
+        p.balance_after = self.minimize.balance_after;
+        p.skin = self.protocol.skin;
+        p.overlap_fraction = self.overlap_fraction;
+        p.thermo_every = self.protocol.thermo_every.min(100);
+        p.cell_free = self.barostat != Some(BarostatKind::None);
+        p
+    }
+}
+
+fn run_minimize(args: &Args) -> anyhow::Result<Summary> {
+    anyhow::ensure!(
+        args.protocol.dump_every == 0,
+        "--dump-every applies to --protocol paper (a minimisation has no trajectory)"
+    );
+    let ckpt = args.output.join("checkpoint.bin");
+    if args.resume && ckpt.is_file() {
+        anyhow::ensure!(
+            checkpoint::is_minimizer(&ckpt),
+            "{} holds a --protocol paper run; resume it without --protocol minimize",
+            ckpt.display()
+        );
+        let (dim, state, _) = checkpoint::load_minimizer(&ckpt)?;
+        let from = state.iterations();
+        eprintln!("resuming {} at iteration {from}", ckpt.display());
+        return match dim {
+            2 => finish_minimize(
+                args,
+                Minimizer::<2>::from_state(state, args.threads)?,
+                Some(from),
+            ),
+            3 => finish_minimize(
+                args,
+                Minimizer::<3>::from_state(state, args.threads)?,
+                Some(from),
+            ),
+            d => anyhow::bail!("{}: a {d}d checkpoint", ckpt.display()),
+        };
+    }
+    let loaded = args.input.load()?;
+    let params = args.minimize_params();
+    match loaded.packing {
+        AnyPacking::Two(p) => {
+            finish_minimize(args, Minimizer::new(&p, &params, args.threads)?, None)
+        }
+        AnyPacking::Three(p) => {
+            finish_minimize(args, Minimizer::new(&p, &params, args.threads)?, None)
+        }
+    }
+}
+
+struct MinWatcher {
+    pressure: f64,
+    dir: PathBuf,
+    dim: usize,
+    every: Duration,
+    last: Instant,
+    bar: indicatif::ProgressBar,
+}
+
+/// Writes the minimiser's thermo rows as CSV.
+pub fn write_minimize_csv(path: &Path, dim: usize, rows: &[MinimizeRow]) -> crate::Result<()> {
+    let cols = MinimizeRow::columns(dim);
+    crate::output::write_atomic(path, |w| {
+        writeln!(w, "{}", cols.join(","))?;
+        for r in rows {
+            let v: Vec<String> = r
+                .values(dim)
+                .iter()
+                .map(|&x| crate::output::fmt_f64(x))
+                .collect();
+            writeln!(w, "{}", v.join(","))?;
+        }
+        Ok(())
+    })
+}
+
+impl<const D: usize> MinimizeObserver<D> for MinWatcher {
+    fn thermo(&mut self, row: &MinimizeRow) -> crate::Result<()> {
+        self.bar.set_position(row.evaluations);
+        self.bar.set_message(format!(
+            "it {} |F|/pD {:.2e} |ΔP|/p_a {:.2e} ρ {:.5}",
+            row.iteration,
+            row.residual,
+            crate::dem::halt::pressure_error::<D>(&row.pressure, self.pressure),
+            row.rho
+        ));
+        Ok(())
+    }
+
+    fn checkpoint(&mut self, m: &Minimizer<D>) -> crate::Result<()> {
+        if self.last.elapsed() < self.every {
+            return Ok(());
+        }
+        write_minimize_csv(&self.dir.join("thermo.csv"), self.dim, m.thermo_rows())?;
+        checkpoint::save_minimizer(m, serde_json::json!({}), &self.dir.join("checkpoint.bin"))?;
+        self.last = Instant::now();
+        Ok(())
+    }
+}
+
+fn finish_minimize<const D: usize>(
+    args: &Args,
+    mut m: Minimizer<D>,
+    resumed: Option<u64>,
+) -> anyhow::Result<Summary> {
+    let params = m.params().clone();
+    let bar = crate::progress::bar(params.max_evaluations, "minimize");
+    bar.set_position(m.evaluations());
+    let mut w = MinWatcher {
+        pressure: params.pressure,
+        dir: args.output.clone(),
+        dim: D,
+        every: Duration::from_secs_f64(args.checkpoint_every.max(0.0)),
+        last: Instant::now(),
+        bar,
+    };
+    let summary = m.run(&mut w)?;
+    w.bar.finish_and_clear();
+    let dir = &args.output;
+    write_minimize_csv(&dir.join("thermo.csv"), D, m.thermo_rows())?;
+    let packing = m.packing()?;
+    crate::lammps::data::write_data(
+        &dir.join("final.data"),
+        &packing,
+        "powerjam jam --protocol minimize",
+    )?;
+    crate::lammps::dump::write_dump(&dir.join("final.dump"), &packing, summary.iterations, &[])?;
+    checkpoint::save_minimizer(&m, serde_json::json!({}), &dir.join("checkpoint.bin"))?;
+    let row = &summary.final_row;
+    Ok(Summary {
+        engine: EngineChoice::Rust,
+        protocol: Method::Minimize,
+        barostat: "enthalpy".into(),
+        dim: D,
+        particles: m.len(),
+        halted: summary.halted,
+        steps: summary.iterations,
+        phi: row.rho,
+        ke_per_particle: 0.0,
+        pressure: ThermoRow::pressure_slots(D)
+            .iter()
+            .map(|&k| row.pressure[k])
+            .collect(),
+        wall_seconds: summary.wall,
+        params: args.protocol.params(D),
+        files: ["thermo.csv", "final.data", "final.dump", "checkpoint.bin"]
+            .into_iter()
+            .map(String::from)
+            .collect(),
+        timing: None,
+        neighbor_builds: Some(summary.neighbor_builds),
+        resumed_from_step: resumed,
+        evaluations: Some(summary.evaluations),
+        residual: Some(row.residual),
+        minimize: Some(params),
     })
 }
 
@@ -362,7 +595,10 @@ fn run_lammps(args: &Args, target: Target) -> anyhow::Result<Summary> {
         !args.resume,
         "--resume applies to the native engine (--engine rust)"
     );
-    let loaded = args.input.load()?;
+    let mut loaded = args.input.load()?;
+    if let Some(m) = args.masses {
+        crate::with_packing!(&mut loaded.packing, p => m.apply(p));
+    }
     let dim = loaded.packing.dim();
     let params = args.protocol.params(dim);
     let (spec, n) = crate::with_packing!(&loaded.packing, p => (
@@ -415,6 +651,7 @@ fn run_lammps(args: &Args, target: Target) -> anyhow::Result<Summary> {
     let halted = out.log.contains("Fix halt condition");
     Ok(Summary {
         engine: args.engine,
+        protocol: Method::Paper,
         barostat: match target {
             Target::Lammps2021 => barostat_name(BarostatKind::DeformVariable),
             Target::Lammps2024 => barostat_name(BarostatKind::DeformPressure),
@@ -432,5 +669,8 @@ fn run_lammps(args: &Args, target: Target) -> anyhow::Result<Summary> {
         timing: None,
         neighbor_builds: None,
         resumed_from_step: None,
+        evaluations: None,
+        residual: None,
+        minimize: None,
     })
 }

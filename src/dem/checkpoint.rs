@@ -312,3 +312,64 @@ pub fn load<const D: usize>(
     };
     Ok((Engine::restore(header.params, options, parts)?, header.meta))
 }
+
+const MIN_MAGIC: &[u8; 17] = b"POWERJAM-MIN-CKPT";
+
+/// Saves a minimiser's whole state ([`crate::dem::minimize::MinimizeState`], postcard-encoded,
+/// CRC-32 checked), atomically; `meta` is the caller's own JSON.
+pub fn save_minimizer<const D: usize>(
+    m: &crate::dem::minimize::Minimizer<D>,
+    meta: serde_json::Value,
+    path: &Path,
+) -> Result<()> {
+    let body = postcard::to_stdvec(&(m.snapshot(), meta.to_string()))
+        .map_err(|e| Error::External(format!("cannot encode the minimiser state: {e}")))?;
+    let crc = crc32fast::hash(&body);
+    write_atomic(path, |w| {
+        w.write_all(MIN_MAGIC)?;
+        w.write_all(&(D as u32).to_le_bytes())?;
+        w.write_all(&crc.to_le_bytes())?;
+        w.write_all(&body)
+    })
+}
+
+/// True when `path` holds a minimiser checkpoint (not an engine one).
+pub fn is_minimizer(path: &Path) -> bool {
+    std::fs::File::open(path)
+        .and_then(|mut f| {
+            let mut b = [0u8; 17];
+            std::io::Read::read_exact(&mut f, &mut b)?;
+            Ok(&b == MIN_MAGIC)
+        })
+        .unwrap_or(false)
+}
+
+/// The dimension and state of a minimiser checkpoint, with the caller's JSON.
+pub fn load_minimizer(
+    path: &Path,
+) -> Result<(
+    usize,
+    crate::dem::minimize::MinimizeState,
+    serde_json::Value,
+)> {
+    let b = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let head = MIN_MAGIC.len() + 8;
+    if b.len() < head || &b[..MIN_MAGIC.len()] != MIN_MAGIC {
+        return Err(Error::parse(path, 0, "not a powerjam minimiser checkpoint"));
+    }
+    let dim = u32::from_le_bytes(b[17..21].try_into().unwrap()) as usize;
+    let crc = u32::from_le_bytes(b[21..25].try_into().unwrap());
+    let body = &b[head..];
+    if crc32fast::hash(body) != crc {
+        return Err(Error::parse(
+            path,
+            0,
+            "checksum mismatch: the checkpoint is damaged; start again without --resume",
+        ));
+    }
+    let (state, meta): (crate::dem::minimize::MinimizeState, String) =
+        postcard::from_bytes(body)
+            .map_err(|e| Error::parse(path, 0, format!("cannot decode the state: {e}")))?;
+    let meta = serde_json::from_str(&meta).unwrap_or(serde_json::Value::Null);
+    Ok((dim, state, meta))
+}

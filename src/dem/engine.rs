@@ -230,6 +230,33 @@ pub struct Engine<const D: usize> {
     pub(crate) limits: (f64, f64),
 }
 
+/// The permutation that orders positions along a Morton curve of their reduced coordinates in
+/// `red` (10 bits per axis in 3d, 16 in 2d): neighbors in space end up close in memory.
+pub(crate) fn morton_order<'a, const D: usize>(
+    red: &crate::cell::Cell<D>,
+    xs: impl Iterator<Item = &'a Vector<D>>,
+) -> Vec<usize> {
+    let bits = if D == 3 { 10 } else { 16 };
+    let scale = (1u64 << bits) as f64;
+    let mut keys: Vec<(u64, u32)> = xs
+        .enumerate()
+        .map(|(k, x)| {
+            let s = red.wrapped_reduced(x);
+            let c: [u64; D] =
+                std::array::from_fn(|a| ((s[a] * scale) as u64).min((1u64 << bits) - 1));
+            let mut key = 0u64;
+            for b in (0..bits).rev() {
+                for a in (0..D).rev() {
+                    key = (key << 1) | ((c[a] >> b) & 1);
+                }
+            }
+            (key, k as u32)
+        })
+        .collect();
+    keys.sort_unstable();
+    keys.iter().map(|&(_, k)| k as usize).collect()
+}
+
 /// LAMMPS's sphere mass from a diameter and density (`atom_style sphere`, also in 2d).
 pub fn lammps_mass(diameter: f64, density: f64) -> f64 {
     let r = 0.5 * diameter;
@@ -590,29 +617,9 @@ impl<const D: usize> Engine<D> {
         self.shifts = self.codes_table.iter().map(|n| d.shift(n)).collect();
     }
 
-    /// Morton order of the reduced coordinates (10 bits per axis in 3d, 16 in 2d).
+    /// Reorders the particles along a Morton curve of their reduced coordinates.
     fn sort(&mut self, red: &crate::cell::Cell<D>) {
-        let bits = if D == 3 { 10 } else { 16 };
-        let scale = (1u64 << bits) as f64;
-        let mut keys: Vec<(u64, u32)> = self
-            .p
-            .iter()
-            .enumerate()
-            .map(|(k, q)| {
-                let s = red.wrapped_reduced(&q.x);
-                let c: [u64; D] =
-                    std::array::from_fn(|a| ((s[a] * scale) as u64).min((1u64 << bits) - 1));
-                let mut key = 0u64;
-                for b in (0..bits).rev() {
-                    for a in (0..D).rev() {
-                        key = (key << 1) | ((c[a] >> b) & 1);
-                    }
-                }
-                (key, k as u32)
-            })
-            .collect();
-        keys.sort_unstable();
-        let order: Vec<usize> = keys.iter().map(|&(_, k)| k as usize).collect();
+        let order = morton_order(red, self.p.iter().map(|q| &q.x));
         if order.iter().enumerate().all(|(a, &b)| a == b) {
             return;
         }

@@ -54,6 +54,9 @@ pub struct ForceSums {
     pub contacts: usize,
     /// Largest overlap as a fraction of the smaller diameter (only with statistics on).
     pub max_overlap: f64,
+    /// Elastic energy `Σ ½ k_n δ²` of the contacts (only with statistics on): the potential
+    /// whose force is the paper's elastic term, minimised by [`crate::dem::minimize`].
+    pub energy: f64,
 }
 
 impl ForceSums {
@@ -63,6 +66,7 @@ impl ForceSums {
         }
         self.contacts += o.contacts;
         self.max_overlap = self.max_overlap.max(o.max_overlap);
+        self.energy += o.energy;
     }
 }
 
@@ -195,6 +199,7 @@ fn rows<const D: usize, const STATS: bool>(
     let mut w = [0.0f64; 6];
     let mut contacts = 0usize;
     let mut max_overlap = 0.0f64;
+    let mut energy = 0.0f64;
     for i in a..b {
         let pi = p[i];
         let xi = pi.x;
@@ -244,6 +249,7 @@ fn rows<const D: usize, const STATS: bool>(
                 }
                 if STATS {
                     contacts += 1;
+                    energy += 0.5 * kn * (radsum - r) * (radsum - r);
                     let ov = (radsum - r) / (2.0 * radi.min(pj.radius));
                     max_overlap = max_overlap.max(ov);
                 }
@@ -255,5 +261,6 @@ fn rows<const D: usize, const STATS: bool>(
         virial: w,
         contacts,
         max_overlap,
+        energy,
     }
 }

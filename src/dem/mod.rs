@@ -33,6 +33,7 @@ pub mod engine;
 pub mod force;
 pub mod halt;
 pub mod integrate;
+pub mod minimize;
 pub mod stability;
 
 pub use barostat::BarostatKind;

@@ -1,0 +1,1289 @@
+//! Jamming by minimisation: the enthalpy `H = U + p_a V` of the packing, with the cell as degrees
+//! of freedom, minimised by preconditioned L-BFGS from the dilute state to the jammed one.
+//!
+//! **Why.** The paper's protocol integrates the inertial dynamics of particles up to λ³ heavier
+//! than the smallest; the jammed state it ends in is a local minimum of the enthalpy at the
+//! applied pressure (a mechanically stable packing at constant `P_a`, Dagois-Bohy et al. 2012),
+//! and the dynamics that lead there are not part of what is measured. Here the energy is
+//! `U = Σ ½ k_n δ²` over contacts, whose force is exactly the paper's elastic term (the damping
+//! term vanishes at rest), and the variables are the particle positions in a reference cell and
+//! the strain of the cell.
+//!
+//! **Variables.** With `H_ref` the cell at the last restart and `A = I + ε` (ε upper triangular,
+//! so the cell stays in LAMMPS's restricted triclinic form), a particle at reference position `u`
+//! sits at `x = lo + A (u − lo)` in the cell `A H_ref`. The gradient is
+//! `∂H/∂u_i = −Aᵀ F_i` and `∂H/∂ε_αβ = [(p_a V I − W) A^{−T}]_αβ` (α ≤ β), with `W` the pair
+//! virial `Σ r_ij ⊗ F_ij`: it vanishes exactly when every component of the virial pressure
+//! tensor `W/V` equals `p_a δ_αβ`, the paper's target (diagonal `p_a`, off-diagonal 0).
+//!
+//! **Minimiser.** L-BFGS (Nocedal 1980) with a diagonal preconditioner: a particle with `z`
+//! contacts gets the stiffness `k_n max(z/d, 1)`, the cell strain its affine stiffness
+//! `Σ k_n (r_α/r)² r_β²` over contacts (never below `p_a V / ε_max`, so that a dilute cell, which
+//! has no stiffness yet, compresses at the strain cap). Broad size distributions give contact
+//! numbers from `d + 1` to thousands; without the preconditioner the large particles set the
+//! step and the small ones barely move. Each iteration caps the largest particle move at
+//! `δ_max D_min` and the largest strain at `ε_max`, then backtracks (Armijo) on the enthalpy,
+//! computed as `U + p_a V_ref (det A − 1)` with `det A − 1` summed from `ln(1 + ε_αα)` so that
+//! its last digits survive at `p_a = 10⁻⁶`. The reference is renewed (and the history cleared)
+//! when the strain since the last restart exceeds [`RESTART_STRAIN`] or the contact count
+//! has changed by more than a tenth.
+//!
+//! **Halt.** Every stress component within `tol_p · p_a` of its target and
+//! `max_i |F_i| / (p_a D_i^(d−1)) < tol_f` over all particles (rattlers included: they must have
+//! left their contacts or balanced them).
+//!
+//! **Where it breaks.** A particle move of more than one smallest diameter per iteration
+//! lets particles pass through each other, and a strain step above 0.1 moves the largest
+//! particles through their neighbors: both caps are refused beyond those values. An input whose
+//! particles already overlap by more than `overlap_fraction` of the smaller diameter is refused
+//! (it is not a packing; a minimiser would push such pairs apart in an arbitrary direction), and a
+//! run whose line search can no longer lower the enthalpy while the halt test still fails stops
+//! with the residual it reached instead of reporting a jammed state.
+
+use std::collections::VecDeque;
+use std::sync::Arc;
+use std::time::Instant;
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::cell::{Cell, Matrix, Vector};
+use crate::dem::domain::Domain;
+use crate::dem::force::{self, ContactLaw, ForceScratch, ForceSums, Particle};
+use crate::dem::halt;
+use crate::error::{Error, Result};
+use crate::neighbor::{NeighborList, NeighborSettings};
+use crate::packing::Packing;
+
+/// Strain since the last restart beyond which the reference cell is renewed.
+pub const RESTART_STRAIN: f64 = 0.02;
+/// Largest accepted particle move per iteration, in smallest diameters.
+pub const MAX_DISPLACEMENT_LIMIT: f64 = 1.0;
+/// Largest accepted strain step per iteration.
+pub const MAX_STRAIN_LIMIT: f64 = 0.1;
+/// Iterations between renewals of the preconditioner (contacts form and open as the packing
+/// rearranges; a stale preconditioner lets the large particles set the step again).
+pub const PRECONDITION_EVERY: u64 = 50;
+/// Armijo constant of the line search.
+const ARMIJO: f64 = 1e-4;
+/// Line-search trials before the history is dropped.
+const MAX_TRIALS: usize = 30;
+/// Consecutive failed line searches (from steepest descent) before the run gives up.
+const MAX_STALLS: usize = 3;
+/// Block size of the deterministic reductions.
+const BLOCK: usize = 4096;
+
+/// Parameters of a minimisation jam.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MinimizeParams {
+    /// Applied pressure `p_a`.
+    pub pressure: f64,
+    /// Relative tolerance on every stress component.
+    pub tol_p: f64,
+    /// Tolerance on `max_i |F_i| / (p_a D_i^(d−1))`.
+    pub tol_f: f64,
+    /// Upper bound on force evaluations.
+    pub max_evaluations: u64,
+    /// L-BFGS corrections kept.
+    pub memory: usize,
+    /// Largest particle move per iteration, in units of the smallest diameter.
+    pub max_displacement: f64,
+    /// Largest strain step per iteration.
+    pub max_strain: f64,
+    /// Verlet skin of the neighbor list.
+    pub skin: f64,
+    /// Normal spring stiffness `k_n`.
+    pub kn: f64,
+    /// Thermo row, progress report and checkpoint opportunity every this many iterations.
+    pub thermo_every: u64,
+    /// Refuse inputs with an overlap beyond this fraction of the smaller diameter.
+    pub overlap_fraction: f64,
+    /// The cell is a degree of freedom (enthalpy at `p_a`); false minimises the energy `U` in
+    /// the fixed input cell (the halt then tests the force balance only).
+    pub cell_free: bool,
+    /// Evaluations without halving the best residual after which an enthalpy stage hands over
+    /// to a balance of the current structure in its fixed cell (0: never).
+    pub balance_after: u64,
+}
+
+impl MinimizeParams {
+    /// Defaults at pressure `p_a` with the paper's tolerance on the stresses.
+    pub fn new(pressure: f64) -> Self {
+        MinimizeParams {
+            pressure,
+            tol_p: 1e-3,
+            tol_f: 1e-3,
+            max_evaluations: 2_000_000,
+            memory: 10,
+            max_displacement: 0.5,
+            max_strain: 0.05,
+            skin: 0.5,
+            kn: 1.0,
+            thermo_every: 100,
+            overlap_fraction: 0.5,
+            cell_free: true,
+            balance_after: 0,
+        }
+    }
+
+    /// Refuses values outside the range where the method is defined.
+    pub fn validate(&self) -> Result<()> {
+        let pos = |name: &str, v: f64| -> Result<()> {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(Error::Param(format!(
+                    "{name} {v} must be a positive finite number"
+                )))
+            }
+        };
+        pos("--pressure", self.pressure)?;
+        pos("--tol-p", self.tol_p)?;
+        pos("--tol-f", self.tol_f)?;
+        pos("--kn", self.kn)?;
+        pos("--max-displacement", self.max_displacement)?;
+        pos("--max-strain", self.max_strain)?;
+        if !(self.skin.is_finite() && self.skin > 0.0) {
+            return Err(Error::Param(format!(
+                "--skin {} must be > 0 (the minimiser moves particles between list builds)",
+                self.skin
+            )));
+        }
+        if self.max_displacement > MAX_DISPLACEMENT_LIMIT {
+            return Err(Error::Param(format!(
+                "--max-displacement {} is beyond the minimiser's step cap {MAX_DISPLACEMENT_LIMIT} \
+                 (in smallest diameters): a larger move per iteration lets particles pass through \
+                 each other and the minimum found is not the packing's; use 0.5",
+                self.max_displacement
+            )));
+        }
+        if self.max_strain > MAX_STRAIN_LIMIT {
+            return Err(Error::Param(format!(
+                "--max-strain {} is beyond the minimiser's strain cap {MAX_STRAIN_LIMIT}: one \
+                 such step moves the largest particles through their neighbors; use 0.05",
+                self.max_strain
+            )));
+        }
+        if self.memory == 0 || self.memory > 100 {
+            return Err(Error::Param(format!(
+                "--memory {} must be between 1 and 100 L-BFGS corrections (10 is usual)",
+                self.memory
+            )));
+        }
+        if self.thermo_every == 0 {
+            return Err(Error::Param("--thermo-every must be ≥ 1".into()));
+        }
+        if !(self.overlap_fraction > 0.0 && self.overlap_fraction <= 1.0) {
+            return Err(Error::Param(format!(
+                "overlap fraction {} must be in (0, 1]",
+                self.overlap_fraction
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// One row of the minimiser's thermo table.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MinimizeRow {
+    pub iteration: u64,
+    pub evaluations: u64,
+    /// Elastic energy per particle.
+    pub energy: f64,
+    /// Virial pressure tensor, LAMMPS order (xx, yy, zz, xy, xz, yz).
+    pub pressure: [f64; 6],
+    /// Packing fraction ρ.
+    pub rho: f64,
+    pub lengths: Vec<f64>,
+    pub tilts: Vec<f64>,
+    /// `max_i |F_i| / (p_a D_i^(d−1))`.
+    pub residual: f64,
+    pub contacts: usize,
+    /// Pressure part of the halt test.
+    pub okp: bool,
+}
+
+impl MinimizeRow {
+    /// Column names of `thermo.csv` (pressure and box columns as the decks name them).
+    pub fn columns(dim: usize) -> Vec<String> {
+        let mut c: Vec<String> = ["Iter", "Evals", "u_atom"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        for k in crate::dem::ThermoRow::pressure_slots(dim) {
+            c.push(format!("c_P[{}]", k + 1));
+        }
+        c.push("rho".into());
+        c.extend(["Lx", "Ly", "Lz"].iter().take(dim).map(|s| s.to_string()));
+        c.extend(
+            ["Xy", "Xz", "Yz"]
+                .iter()
+                .take(if dim == 3 { 3 } else { 1 })
+                .map(|s| s.to_string()),
+        );
+        c.extend(
+            ["residual", "contacts", "okp"]
+                .iter()
+                .map(|s| s.to_string()),
+        );
+        c
+    }
+
+    /// Values in the order of [`MinimizeRow::columns`].
+    pub fn values(&self, dim: usize) -> Vec<f64> {
+        let mut v = vec![self.iteration as f64, self.evaluations as f64, self.energy];
+        for k in crate::dem::ThermoRow::pressure_slots(dim) {
+            v.push(self.pressure[k]);
+        }
+        v.push(self.rho);
+        v.extend_from_slice(&self.lengths);
+        v.extend_from_slice(&self.tilts);
+        v.push(self.residual);
+        v.push(self.contacts as f64);
+        v.push(if self.okp { 1.0 } else { 0.0 });
+        v
+    }
+}
+
+/// How a minimisation ended.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MinimizeSummary {
+    /// The halt test passed.
+    pub halted: bool,
+    pub iterations: u64,
+    pub evaluations: u64,
+    pub restarts: u64,
+    pub neighbor_builds: u64,
+    pub final_row: MinimizeRow,
+    /// Wall time of this process's part of the run, in seconds.
+    pub wall: f64,
+}
+
+/// What the minimiser tells whoever drives it.
+pub trait MinimizeObserver<const D: usize>: Send {
+    /// Every `thermo_every` iterations and at the end.
+    fn thermo(&mut self, _row: &MinimizeRow) -> Result<()> {
+        Ok(())
+    }
+    /// After each thermo row, with the state consistent; may save a checkpoint.
+    fn checkpoint(&mut self, _m: &Minimizer<D>) -> Result<()> {
+        Ok(())
+    }
+}
+
+/// An observer that does nothing.
+pub struct Quiet;
+impl<const D: usize> MinimizeObserver<D> for Quiet {}
+
+/// One L-BFGS correction pair.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+struct Correction {
+    s: Vec<f64>,
+    y: Vec<f64>,
+    rho: f64,
+}
+
+/// The serialisable state of a minimisation (everything a resumed run needs, bit for bit).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct MinimizeState {
+    pub params: MinimizeParams,
+    pub dim: usize,
+    /// Input index of each internal slot.
+    order: Vec<u32>,
+    ids: Vec<u64>,
+    types: Vec<u32>,
+    diam: Vec<f64>,
+    dens: Vec<f64>,
+    image: Vec<i32>,
+    lo: Vec<f64>,
+    h_ref: Vec<f64>,
+    /// Variables: reference positions (N·d), then the strain components.
+    z: Vec<f64>,
+    precond: Vec<f64>,
+    history: VecDeque<Correction>,
+    contacts_at_restart: usize,
+    iterations: u64,
+    evaluations: u64,
+    restarts: u64,
+    builds: u64,
+    stalls: usize,
+    halted: bool,
+    thermo: Vec<MinimizeRow>,
+    /// Positions and strain at the last neighbor build (the list is rebuilt from them on resume,
+    /// pair order included, so a resumed run continues bit for bit).
+    held: Vec<f64>,
+    held_a: Vec<f64>,
+    /// True while the cell is held fixed to balance the forces of the current structure.
+    balancing: bool,
+    /// Best residual of the current enthalpy stage and the evaluation that reached it.
+    best: (f64, u64),
+    /// Stages of each kind so far (enthalpy, fixed-cell balance).
+    stages: (u64, u64),
+}
+
+impl MinimizeState {
+    /// Iterations done.
+    pub fn iterations(&self) -> u64 {
+        self.iterations
+    }
+}
+
+/// What one evaluation gives.
+#[derive(Clone, Copy, Debug, Default)]
+struct Evaluation {
+    /// `U + p_a V_ref (det A − 1)`.
+    enthalpy: f64,
+    sums: ForceSums,
+    volume: f64,
+}
+
+/// The minimiser for a packing of dimension `D`.
+pub struct Minimizer<const D: usize> {
+    st: MinimizeState,
+    law: ContactLaw,
+    p: Vec<Particle<D>>,
+    f: Vec<Vector<D>>,
+    g: Vec<f64>,
+    eval: Evaluation,
+    list: NeighborList<D>,
+    held: Vec<Vector<D>>,
+    held_a_inv: Matrix<D>,
+    shifts: Vec<Vector<D>>,
+    scratch: ForceScratch<D>,
+    pool: Arc<rayon::ThreadPool>,
+    dmin: f64,
+    /// `D_i^(d−1)` for the residual.
+    dscale: Vec<f64>,
+}
+
+/// The strain slots `(α, β)`, α ≤ β, in LAMMPS order (xx, yy, zz, xy, xz, yz).
+fn slots<const D: usize>() -> Vec<(usize, usize)> {
+    if D == 2 {
+        vec![(0, 0), (1, 1), (0, 1)]
+    } else {
+        vec![(0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)]
+    }
+}
+
+/// The symmetric virial tensor from LAMMPS's six components.
+fn virial_matrix<const D: usize>(w: &[f64; 6]) -> Matrix<D> {
+    let mut m = Matrix::<D>::zeros();
+    let idx = |a: usize, b: usize| match (a.min(b), a.max(b)) {
+        (0, 0) => 0,
+        (1, 1) => 1,
+        (2, 2) => 2,
+        (0, 1) => 3,
+        (0, 2) => 4,
+        _ => 5,
+    };
+    for a in 0..D {
+        for b in 0..D {
+            m[(a, b)] = w[idx(a, b)];
+        }
+    }
+    m
+}
+
+/// A deterministic dot product (fixed blocks, summed in order).
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.par_chunks(BLOCK)
+        .zip(b.par_chunks(BLOCK))
+        .map(|(x, y)| x.iter().zip(y).map(|(p, q)| p * q).sum::<f64>())
+        .collect::<Vec<f64>>()
+        .iter()
+        .sum()
+}
+
+/// `y += a x`.
+fn axpy(y: &mut [f64], a: f64, x: &[f64]) {
+    y.par_chunks_mut(BLOCK)
+        .zip(x.par_chunks(BLOCK))
+        .for_each(|(y, x)| y.iter_mut().zip(x).for_each(|(p, q)| *p += a * q));
+}
+
+fn pool(threads: usize) -> Result<Arc<rayon::ThreadPool>> {
+    let mut b = rayon::ThreadPoolBuilder::new();
+    if threads > 0 {
+        b = b.num_threads(threads);
+    }
+    b.build()
+        .map(Arc::new)
+        .map_err(|e| Error::Param(format!("cannot start {threads} threads: {e}")))
+}
+
+impl<const D: usize> Minimizer<D> {
+    /// Sets up the minimisation of `packing` (velocities are ignored: the state is a configuration).
+    pub fn new(packing: &Packing<D>, params: &MinimizeParams, threads: usize) -> Result<Self> {
+        packing.validate()?;
+        params.validate()?;
+        if packing.is_empty() {
+            return Err(Error::Param("the packing has no particles".into()));
+        }
+        let n = packing.len();
+        let cell = &packing.cell;
+        let red = cell.size_reduced();
+        let mut image = vec![0i32; n * D];
+        let mut xs = Vec::with_capacity(n);
+        for i in 0..n {
+            let (w, im) = cell.wrap(&packing.positions[i]);
+            xs.push(w);
+            let base = packing.images.as_ref().map(|v| v[i]).unwrap_or([0; D]);
+            for a in 0..D {
+                image[i * D + a] = base[a] + im[a];
+            }
+        }
+        let order = crate::dem::engine::morton_order(&red, xs.iter());
+        let pick = |v: &dyn Fn(usize) -> f64| order.iter().map(|&i| v(i)).collect::<Vec<f64>>();
+        let diam = pick(&|i| packing.diameters[i]);
+        let dens = pick(&|i| packing.densities[i]);
+        let mut z = Vec::with_capacity(n * D + slots::<D>().len());
+        let mut img = Vec::with_capacity(n * D);
+        for &i in &order {
+            for a in 0..D {
+                z.push(xs[i][a]);
+                img.push(image[i * D + a]);
+            }
+        }
+        z.extend(std::iter::repeat_n(0.0, slots::<D>().len()));
+        let st = MinimizeState {
+            params: params.clone(),
+            dim: D,
+            order: order.iter().map(|&i| i as u32).collect(),
+            ids: order.iter().map(|&i| packing.ids[i]).collect(),
+            types: order.iter().map(|&i| packing.types[i]).collect(),
+            diam,
+            dens,
+            image: img,
+            lo: cell.lo().iter().cloned().collect(),
+            h_ref: cell.h().iter().cloned().collect(),
+            z,
+            precond: Vec::new(),
+            history: VecDeque::new(),
+            contacts_at_restart: 0,
+            iterations: 0,
+            evaluations: 0,
+            restarts: 0,
+            builds: 0,
+            stalls: 0,
+            halted: false,
+            thermo: Vec::new(),
+            held: Vec::new(),
+            held_a: Vec::new(),
+            balancing: !params.cell_free,
+            best: (f64::INFINITY, 0),
+            stages: (1, 0),
+        };
+        let mut m = Self::from_state(st, threads)?;
+        m.refuse_overlaps()?;
+        m.restart()?;
+        Ok(m)
+    }
+
+    /// Rebuilds a minimiser from its saved state (see [`Minimizer::state`]).
+    pub fn from_state(st: MinimizeState, threads: usize) -> Result<Self> {
+        if st.dim != D {
+            return Err(Error::Param(format!(
+                "the minimiser state is {}d, not {D}d",
+                st.dim
+            )));
+        }
+        let n = st.diam.len();
+        let p: Vec<Particle<D>> = (0..n)
+            .map(|k| Particle {
+                x: Vector::<D>::from_fn(|a, _| st.z[k * D + a]),
+                v: Vector::<D>::zeros(),
+                radius: 0.5 * st.diam[k],
+                mass: 1.0,
+            })
+            .collect();
+        let dmin = st.diam.iter().cloned().fold(f64::INFINITY, f64::min);
+        let dscale = st.diam.iter().map(|d| d.powi(D as i32 - 1)).collect();
+        let law = ContactLaw {
+            kn: st.params.kn,
+            gamma_n: 0.0,
+            limit_damping: false,
+        };
+        let cell = Self::ref_cell(&st)?;
+        let settings = NeighborSettings {
+            skin: st.params.skin,
+            collection_ratio: 2.0,
+        };
+        let held: Vec<Vector<D>> = st
+            .held
+            .chunks(D)
+            .map(|c| Vector::<D>::from_column_slice(c))
+            .collect();
+        let held_a = if held.is_empty() {
+            Matrix::<D>::identity()
+        } else {
+            Matrix::<D>::from_column_slice(&st.held_a)
+        };
+        let mut m = Minimizer {
+            law,
+            f: vec![Vector::<D>::zeros(); n],
+            g: vec![0.0; st.z.len()],
+            eval: Evaluation::default(),
+            list: NeighborList::build(&cell, &[], &[], settings)?,
+            held: Vec::new(),
+            held_a_inv: Matrix::<D>::identity(),
+            shifts: Vec::new(),
+            scratch: ForceScratch::default(),
+            pool: pool(threads)?,
+            dmin,
+            dscale,
+            p,
+            st,
+        };
+        let z = m.st.z.clone();
+        let pool = Arc::clone(&m.pool);
+        if held.is_empty() {
+            pool.install(|| m.evaluate(&z, true))?;
+        } else {
+            // the list as it was built, then the evaluation the saved state ended with
+            let evaluations = m.st.evaluations;
+            let builds = m.st.builds;
+            pool.install(|| m.build_list(held, held_a))?;
+            pool.install(|| m.evaluate(&z, false))?;
+            m.st.evaluations = evaluations;
+            m.st.builds = builds;
+        }
+        Ok(m)
+    }
+
+    /// The state to save, with the neighbor list's build positions (checkpoints).
+    pub fn snapshot(&self) -> MinimizeState {
+        let mut st = self.st.clone();
+        st.held = self.held.iter().flat_map(|x| x.iter().cloned()).collect();
+        let a = self
+            .held_a_inv
+            .try_inverse()
+            .unwrap_or_else(Matrix::<D>::identity);
+        st.held_a = a.iter().cloned().collect();
+        st
+    }
+
+    /// Builds the neighbor list for particles at `held` in the cell of strain `a`.
+    fn build_list(&mut self, held: Vec<Vector<D>>, a: Matrix<D>) -> Result<()> {
+        let cell = self.domain(&a).to_cell()?;
+        self.held_a_inv = a
+            .try_inverse()
+            .ok_or_else(|| Error::Geometry("singular cell strain".into()))?;
+        let settings = NeighborSettings {
+            skin: self.st.params.skin,
+            collection_ratio: 2.0,
+        };
+        self.list =
+            NeighborList::build(&cell, &held, &self.st.diam, settings).map_err(|e| match e {
+                Error::Geometry(m) => Error::Geometry(format!(
+                    "{m} (after {} evaluations of the minimiser: the target pressure packs the \
+                     cell below the size its largest particle needs)",
+                    self.st.evaluations
+                )),
+                other => other,
+            })?;
+        self.held = held;
+        if self.list.image_codes().is_none() {
+            return Err(Error::Geometry(
+                "a particle moved more than two cell lengths between restarts of the minimiser"
+                    .into(),
+            ));
+        }
+        self.scratch.invalidate();
+        self.st.builds += 1;
+        Ok(())
+    }
+
+    fn ref_cell(st: &MinimizeState) -> Result<Cell<D>> {
+        let lo = Vector::<D>::from_fn(|a, _| st.lo[a]);
+        let h = Matrix::<D>::from_column_slice(&st.h_ref);
+        Cell::from_h(lo, h)
+    }
+
+    /// The state to save (checkpoints).
+    pub fn state(&self) -> &MinimizeState {
+        &self.st
+    }
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.p.len()
+    }
+    /// Never true (a minimiser has particles).
+    pub fn is_empty(&self) -> bool {
+        self.p.is_empty()
+    }
+    /// Iterations so far.
+    pub fn iterations(&self) -> u64 {
+        self.st.iterations
+    }
+    /// Force evaluations so far.
+    pub fn evaluations(&self) -> u64 {
+        self.st.evaluations
+    }
+    /// The parameters.
+    pub fn params(&self) -> &MinimizeParams {
+        &self.st.params
+    }
+    /// Thermo rows so far.
+    pub fn thermo_rows(&self) -> &[MinimizeRow] {
+        &self.st.thermo
+    }
+    /// True once the halt test has passed.
+    pub fn halted(&self) -> bool {
+        self.st.halted
+    }
+
+    fn ncell() -> usize {
+        slots::<D>().len()
+    }
+
+    /// `A = I + ε` of variables `z`.
+    fn strain(z: &[f64]) -> Matrix<D> {
+        let n = z.len() - Self::ncell();
+        let mut a = Matrix::<D>::identity();
+        for (k, &(r, c)) in slots::<D>().iter().enumerate() {
+            a[(r, c)] += z[n + k];
+        }
+        a
+    }
+
+    /// `det A − 1`, accurate when A is close to the identity.
+    fn det_minus_one(a: &Matrix<D>) -> f64 {
+        (0..D)
+            .map(|k| (a[(k, k)] - 1.0).ln_1p())
+            .sum::<f64>()
+            .exp_m1()
+    }
+
+    fn domain(&self, a: &Matrix<D>) -> Domain<D> {
+        let h = a * Matrix::<D>::from_column_slice(&self.st.h_ref);
+        let lo: [f64; D] = std::array::from_fn(|k| self.st.lo[k]);
+        let mut tilt = [0.0; 3];
+        tilt[0] = h[(0, 1)];
+        if D == 3 {
+            tilt[1] = h[(0, 2)];
+            tilt[2] = h[(1, 2)];
+        }
+        Domain {
+            lo,
+            hi: std::array::from_fn(|k| lo[k] + h[(k, k)]),
+            tilt,
+        }
+    }
+
+    /// Places the particles for variables `z`, rebuilds the list when needed, and evaluates
+    /// forces, enthalpy and gradient (into `self.g`).
+    fn evaluate(&mut self, z: &[f64], force_build: bool) -> Result<()> {
+        let n = self.len();
+        let a = Self::strain(z);
+        if (0..D).any(|k| !(a[(k, k)] > 0.05)) || a.iter().any(|v| !v.is_finite()) {
+            return Err(Error::Unstable(format!(
+                "the cell collapsed after {} evaluations (strain {a:?}): the state cannot reach \
+                 the target pressure",
+                self.st.evaluations
+            )));
+        }
+        let domain = self.domain(&a);
+        let lo = Vector::<D>::from_fn(|k, _| self.st.lo[k]);
+        {
+            let p = &mut self.p;
+            p.par_iter_mut().enumerate().for_each(|(k, q)| {
+                let u = Vector::<D>::from_fn(|c, _| z[k * D + c]);
+                q.x = lo + a * (u - lo);
+            });
+        }
+        let h = domain.h();
+        let rebuild = force_build || self.held.len() != n || {
+            let allowed = self.list.allowed_displacement(&h);
+            let m = a * self.held_a_inv;
+            let (p, held) = (&self.p, &self.held);
+            let worst = p
+                .par_iter()
+                .zip(held.par_iter())
+                .map(|(q, x0)| (q.x - (lo + m * (x0 - lo))).norm_squared())
+                .reduce(|| 0.0, f64::max);
+            allowed == 0.0 || !(worst <= allowed * allowed)
+        };
+        if rebuild {
+            let held = self.p.iter().map(|q| q.x).collect();
+            self.build_list(held, a)?;
+        }
+        let codes = self.list.image_codes().expect("checked at build");
+        let list = &self.list;
+        self.shifts = (0..NeighborList::<D>::image_code_count())
+            .map(|c| domain.shift(&list.image_code(c as u8)))
+            .collect();
+        let chunks = self.pool.current_num_threads();
+        let sums = force::compute(
+            &self.law,
+            &self.p,
+            &self.list,
+            codes,
+            &self.shifts,
+            &mut self.f,
+            &mut self.scratch,
+            chunks,
+            true,
+        );
+        self.st.evaluations += 1;
+        // H_ref is upper triangular: its determinant is the product of its diagonal
+        let v_ref: f64 = (0..D).map(|k| self.st.h_ref[k * D + k]).product();
+        let volume = domain.volume();
+        let pa = self.st.params.pressure;
+        let enthalpy = if self.cell_active() {
+            sums.energy + pa * v_ref * Self::det_minus_one(&a)
+        } else {
+            sums.energy
+        };
+        if !enthalpy.is_finite() || sums.virial.iter().any(|w| !w.is_finite()) {
+            return Err(Error::Unstable(format!(
+                "non-finite energy or virial after {} evaluations",
+                self.st.evaluations
+            )));
+        }
+        // gradient: −Aᵀ F for the particles, (p V I − W) A^{−T} for the strain
+        let at = a.transpose();
+        {
+            let (g, f) = (&mut self.g, &self.f);
+            g[..n * D]
+                .par_chunks_mut(D)
+                .zip(f.par_iter())
+                .for_each(|(gk, fk)| {
+                    let v = -(at * fk);
+                    gk.copy_from_slice(v.as_slice());
+                });
+        }
+        let w = virial_matrix::<D>(&sums.virial);
+        let a_inv_t = at
+            .try_inverse()
+            .ok_or_else(|| Error::Geometry("singular cell strain".into()))?;
+        let gc = (Matrix::<D>::identity() * (pa * volume) - w) * a_inv_t;
+        let free = self.cell_active();
+        for (k, &(r, c)) in slots::<D>().iter().enumerate() {
+            self.g[n * D + k] = if free { gc[(r, c)] } else { 0.0 };
+        }
+        self.eval = Evaluation {
+            enthalpy,
+            sums,
+            volume,
+        };
+        Ok(())
+    }
+
+    /// Refuses an input that is not a packing (huge overlaps or coincident particles).
+    fn refuse_overlaps(&self) -> Result<()> {
+        let frac = self.st.params.overlap_fraction;
+        let (start, nbr) = self.list.raw();
+        let codes = self.list.image_codes().expect("checked at build");
+        for i in 0..self.len() {
+            for k in start[i] as usize..start[i + 1] as usize {
+                let j = nbr[k] as usize;
+                let del = self.p[i].x - (self.p[j].x + self.shifts[codes[k] as usize]);
+                let rs = self.p[i].radius + self.p[j].radius;
+                let r = del.norm();
+                let ov = (rs - r) / (2.0 * self.p[i].radius.min(self.p[j].radius));
+                if ov > frac || r == 0.0 {
+                    let (a, b) = (self.st.ids[i], self.st.ids[j]);
+                    return Err(Error::Geometry(format!(
+                        "particles {a} and {b} overlap by {ov:.3} of the smaller diameter (limit \
+                         {frac}): the input is not a packing, and a minimiser would push them \
+                         apart in an arbitrary direction; start from `powerjam generate`'s dilute \
+                         placement or a jammed state"
+                    )));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Contacts per particle (internal order) and the strain stiffness of the contacts.
+    fn contact_stiffness(&self) -> (Vec<u32>, Vec<f64>, usize) {
+        let n = self.len();
+        let (start, nbr) = self.list.raw();
+        let codes = self.list.image_codes().expect("checked at build");
+        let mut z = vec![0u32; n];
+        let sl = slots::<D>();
+        let mut cell = vec![0.0; sl.len()];
+        let mut total = 0;
+        for i in 0..n {
+            for k in start[i] as usize..start[i + 1] as usize {
+                let j = nbr[k] as usize;
+                let del = self.p[i].x - (self.p[j].x + self.shifts[codes[k] as usize]);
+                let rs = self.p[i].radius + self.p[j].radius;
+                let r2 = del.norm_squared();
+                if r2 < rs * rs {
+                    z[i] += 1;
+                    z[j] += 1;
+                    total += 1;
+                    for (m, &(a, b)) in sl.iter().enumerate() {
+                        cell[m] += self.law.kn * del[a] * del[a] / r2 * del[b] * del[b];
+                    }
+                }
+            }
+        }
+        (z, cell, total)
+    }
+
+    /// Renews the reference cell (ε → 0, positions wrapped), the preconditioner and the list,
+    /// and clears the L-BFGS history.
+    fn restart(&mut self) -> Result<()> {
+        let n = self.len();
+        let a = Self::strain(&self.st.z);
+        let domain = self.domain(&a);
+        let cell = domain.to_cell()?;
+        for k in 0..n {
+            let (w, im) = cell.wrap(&self.p[k].x);
+            for c in 0..D {
+                self.st.z[k * D + c] = w[c];
+                self.st.image[k * D + c] += im[c];
+            }
+        }
+        self.st.h_ref = cell.h().iter().cloned().collect();
+        let nc = Self::ncell();
+        for k in 0..nc {
+            self.st.z[n * D + k] = 0.0;
+        }
+        self.st.history.clear();
+        self.st.restarts += 1;
+        let z = self.st.z.clone();
+        self.evaluate(&z, true)?;
+        self.precondition();
+        Ok(())
+    }
+
+    /// Renews the diagonal preconditioner from the current contacts.
+    fn precondition(&mut self) {
+        let n = self.len();
+        let nc = Self::ncell();
+        let (zc, cell_k, total) = self.contact_stiffness();
+        let kn = self.law.kn;
+        let floor = self.st.params.pressure * self.eval.volume / self.st.params.max_strain;
+        let mut pre = Vec::with_capacity(n * D + nc);
+        for &c in &zc {
+            let s = kn * (c as f64 / D as f64).max(1.0);
+            pre.extend(std::iter::repeat_n(1.0 / s, D));
+        }
+        for &s in &cell_k {
+            pre.push(1.0 / s.max(floor));
+        }
+        self.st.precond = pre;
+        self.st.contacts_at_restart = total;
+    }
+
+    /// The largest `max_i |F_i| / (p_a D_i^(d−1))` of the last evaluation.
+    fn residual(&self) -> f64 {
+        let pa = self.st.params.pressure;
+        self.f
+            .par_iter()
+            .zip(self.dscale.par_iter())
+            .map(|(f, s)| f.norm() / (pa * s))
+            .reduce(|| 0.0, f64::max)
+    }
+
+    fn row(&self) -> MinimizeRow {
+        let n = self.len();
+        let a = Self::strain(&self.st.z);
+        let dom = self.domain(&a);
+        let v = self.eval.volume;
+        let pressure = self.eval.sums.virial.map(|w| w / v);
+        let k = crate::psd::unit_diameter_volume(D);
+        let rho = self
+            .st
+            .diam
+            .iter()
+            .map(|d| k * d.powi(D as i32))
+            .sum::<f64>()
+            / v;
+        MinimizeRow {
+            iteration: self.st.iterations,
+            evaluations: self.st.evaluations,
+            energy: self.eval.sums.energy / n as f64,
+            pressure,
+            rho,
+            lengths: (0..D).map(|k| dom.prd(k)).collect(),
+            tilts: if D == 2 {
+                vec![dom.tilt[0]]
+            } else {
+                dom.tilt.to_vec()
+            },
+            residual: self.residual(),
+            contacts: self.eval.sums.contacts,
+            okp: halt::pressure_ok::<D>(&pressure, self.st.params.pressure, self.st.params.tol_p),
+        }
+    }
+
+    /// The cell is a variable of the current stage.
+    fn cell_active(&self) -> bool {
+        self.st.params.cell_free && !self.st.balancing
+    }
+
+    /// The halt test: forces balanced and, when the cell is free, every stress at its target.
+    fn converged(&self) -> bool {
+        let v = self.eval.volume;
+        let pressure = self.eval.sums.virial.map(|w| w / v);
+        (!self.st.params.cell_free
+            || halt::pressure_ok::<D>(&pressure, self.st.params.pressure, self.st.params.tol_p))
+            && self.residual() < self.st.params.tol_f
+    }
+
+    /// The L-BFGS direction `−H g` (two-loop recursion with the diagonal preconditioner).
+    fn direction(&self) -> Vec<f64> {
+        let mut q = self.g.clone();
+        let hist = &self.st.history;
+        let mut alpha = vec![0.0; hist.len()];
+        for (i, c) in hist.iter().enumerate().rev() {
+            alpha[i] = c.rho * dot(&c.s, &q);
+            axpy(&mut q, -alpha[i], &c.y);
+        }
+        let pre = &self.st.precond;
+        let gamma = match hist.back() {
+            Some(c) => {
+                let yhy: f64 =
+                    c.y.par_chunks(BLOCK)
+                        .zip(pre.par_chunks(BLOCK))
+                        .map(|(y, p)| y.iter().zip(p).map(|(a, b)| a * a * b).sum::<f64>())
+                        .collect::<Vec<f64>>()
+                        .iter()
+                        .sum();
+                (1.0 / c.rho) / yhy
+            }
+            None => 1.0,
+        };
+        q.par_iter_mut()
+            .zip(pre.par_iter())
+            .for_each(|(v, p)| *v *= gamma * p);
+        for (i, c) in hist.iter().enumerate() {
+            let b = c.rho * dot(&c.y, &q);
+            axpy(&mut q, alpha[i] - b, &c.s);
+        }
+        q.par_iter_mut().for_each(|v| *v = -*v);
+        q
+    }
+
+    /// The largest step length along `d` that respects the caps on particle moves and strain.
+    fn step_cap(&self, d: &[f64]) -> f64 {
+        let n = self.len();
+        let pmax = d[..n * D]
+            .par_chunks(D)
+            .map(|v| v.iter().map(|x| x * x).sum::<f64>())
+            .reduce(|| 0.0, f64::max)
+            .sqrt();
+        let smax = d[n * D..].iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let mut cap = 1.0f64;
+        let dp = self.st.params.max_displacement * self.dmin;
+        if pmax > dp {
+            cap = cap.min(dp / pmax);
+        }
+        if smax > self.st.params.max_strain {
+            cap = cap.min(self.st.params.max_strain / smax);
+        }
+        cap
+    }
+
+    /// One iteration: direction, capped backtracking line search, history update. Returns
+    /// false when the line search could not lower the enthalpy even from steepest descent.
+    fn iterate(&mut self) -> Result<bool> {
+        let mut d = self.direction();
+        let mut slope = dot(&self.g, &d);
+        if !(slope < 0.0) {
+            self.st.history.clear();
+            d = self.direction();
+            slope = dot(&self.g, &d);
+        }
+        if !(slope < 0.0) {
+            return Ok(false);
+        }
+        let z0 = self.st.z.clone();
+        let g0 = self.g.clone();
+        let h0 = self.eval.enthalpy;
+        let mut alpha = self.step_cap(&d);
+        let mut trial = z0.clone();
+        for _ in 0..MAX_TRIALS {
+            trial.copy_from_slice(&z0);
+            axpy(&mut trial, alpha, &d);
+            self.evaluate(&trial, false)?;
+            let dh = self.eval.enthalpy - h0;
+            if dh <= ARMIJO * alpha * slope {
+                // accepted: store the correction pair when the curvature is positive
+                let n = trial.len();
+                let mut s = vec![0.0; n];
+                let mut y = vec![0.0; n];
+                s.par_iter_mut()
+                    .zip(y.par_iter_mut())
+                    .enumerate()
+                    .for_each(|(k, (sk, yk))| {
+                        *sk = trial[k] - z0[k];
+                        *yk = self.g[k] - g0[k];
+                    });
+                let sy = dot(&s, &y);
+                if sy > 1e-12 * dot(&s, &s).sqrt() * dot(&y, &y).sqrt() && sy > 0.0 {
+                    if self.st.history.len() == self.st.params.memory {
+                        self.st.history.pop_front();
+                    }
+                    self.st.history.push_back(Correction {
+                        s,
+                        y,
+                        rho: 1.0 / sy,
+                    });
+                }
+                self.st.z = trial;
+                return Ok(true);
+            }
+            // quadratic interpolation, kept within [0.1, 0.5] of the last trial
+            let denom = 2.0 * (dh - slope * alpha);
+            let next = if denom > 0.0 {
+                -slope * alpha * alpha / denom
+            } else {
+                0.5 * alpha
+            };
+            alpha = next.clamp(0.1 * alpha, 0.5 * alpha);
+        }
+        // restore the state at z0
+        self.evaluate(&z0, false)?;
+        if self.st.history.is_empty() {
+            Ok(false)
+        } else {
+            self.st.history.clear();
+            self.iterate()
+        }
+    }
+
+    /// Minimises until the halt test passes or `max_evaluations` is spent, reporting to `obs`.
+    pub fn run(&mut self, obs: &mut dyn MinimizeObserver<D>) -> Result<MinimizeSummary> {
+        let pool = Arc::clone(&self.pool);
+        pool.install(|| self.run_in_pool(obs))
+    }
+
+    fn run_in_pool(&mut self, obs: &mut dyn MinimizeObserver<D>) -> Result<MinimizeSummary> {
+        let start = Instant::now();
+        let every = self.st.params.thermo_every;
+        if self.st.thermo.is_empty() {
+            let row = self.row();
+            obs.thermo(&row)?;
+            self.st.thermo.push(row);
+        }
+        self.st.halted = self.st.halted || self.converged();
+        while !self.st.halted && self.st.evaluations < self.st.params.max_evaluations {
+            let ok = self.iterate()?;
+            self.st.iterations += 1;
+            if ok {
+                self.st.stalls = 0;
+            } else {
+                self.st.stalls += 1;
+            }
+            let residual = self.residual();
+            self.st.halted = self.converged();
+            if !self.st.halted && self.st.params.cell_free {
+                if self.st.balancing && residual < self.st.params.tol_f {
+                    // the structure is balanced in its cell: free the cell again
+                    self.st.balancing = false;
+                    if std::env::var_os("PJ_DEBUG").is_some() {
+                        eprintln!("free at {} rho {:.5}", self.st.evaluations, self.row().rho);
+                    }
+                    self.st.best = (residual, self.st.evaluations);
+                    self.st.stages.0 += 1;
+                    self.st.stalls = 0;
+                    self.restart()?;
+                    continue;
+                }
+                if !self.st.balancing {
+                    if residual < 0.5 * self.st.best.0 {
+                        self.st.best = (residual, self.st.evaluations);
+                    } else if self.st.params.balance_after > 0
+                        && self.st.evaluations - self.st.best.1 > self.st.params.balance_after
+                    {
+                        // creeping at the target pressure: balance the structure in a fixed cell
+                        self.st.balancing = true;
+                        if std::env::var_os("PJ_DEBUG").is_some() {
+                            eprintln!(
+                                "balance at {} rho {:.5} res {:.3e}",
+                                self.st.evaluations,
+                                self.row().rho,
+                                residual
+                            );
+                        }
+                        self.st.stages.1 += 1;
+                        self.st.stalls = 0;
+                        self.restart()?;
+                        continue;
+                    }
+                }
+            }
+            if !self.st.halted && self.st.stalls >= MAX_STALLS {
+                let row = self.row();
+                return Err(Error::Unstable(format!(
+                    "the minimiser stalled after {} evaluations: the enthalpy cannot be lowered \
+                     further in double precision while the halt test fails (residual {:.3e} \
+                     against --tol-f {}, pressure error {:.3e} against --tol-p {}); loosen the \
+                     tolerances or raise --pressure",
+                    self.st.evaluations,
+                    row.residual,
+                    self.st.params.tol_f,
+                    halt::pressure_error::<D>(&row.pressure, self.st.params.pressure),
+                    self.st.params.tol_p
+                )));
+            }
+            let a = Self::strain(&self.st.z);
+            let strain = (a - Matrix::<D>::identity()).abs().max();
+            let contacts = self.eval.sums.contacts;
+            let changed = contacts.abs_diff(self.st.contacts_at_restart) * 10
+                > self.st.contacts_at_restart.max(10);
+            if !self.st.halted && strain > RESTART_STRAIN {
+                self.restart()?;
+            } else if changed || self.st.iterations % PRECONDITION_EVERY == 0 {
+                self.precondition();
+            }
+            let done = self.st.halted || self.st.evaluations >= self.st.params.max_evaluations;
+            if self.st.iterations % every == 0 || done {
+                let row = self.row();
+                obs.thermo(&row)?;
+                self.st.thermo.push(row);
+                obs.checkpoint(self)?;
+            }
+        }
+        Ok(MinimizeSummary {
+            halted: self.st.halted,
+            iterations: self.st.iterations,
+            evaluations: self.st.evaluations,
+            restarts: self.st.restarts,
+            neighbor_builds: self.st.builds,
+            final_row: self.st.thermo.last().cloned().unwrap_or_else(|| self.row()),
+            wall: start.elapsed().as_secs_f64(),
+        })
+    }
+
+    /// The current state as a packing in input order, wrapped, at rest.
+    pub fn packing(&self) -> Result<Packing<D>> {
+        let a = Self::strain(&self.st.z);
+        let cell = self.domain(&a).to_cell()?;
+        let n = self.len();
+        let mut pk = Packing::new(cell.clone(), vec![Vector::<D>::zeros(); n], vec![0.0; n]);
+        let mut img = vec![[0i32; D]; n];
+        for k in 0..n {
+            let o = self.st.order[k] as usize;
+            let (w, im) = cell.wrap(&self.p[k].x);
+            pk.positions[o] = w;
+            img[o] = std::array::from_fn(|c| self.st.image[k * D + c] + im[c]);
+            pk.ids[o] = self.st.ids[k];
+            pk.types[o] = self.st.types[k];
+            pk.diameters[o] = self.st.diam[k];
+            pk.densities[o] = self.st.dens[k];
+        }
+        pk.velocities = Some(vec![Vector::<D>::zeros(); n]);
+        pk.images = Some(img);
+        Ok(pk)
+    }
+
+    /// Forces on the particles in input order (from the last evaluation).
+    pub fn forces(&self) -> Vec<Vector<D>> {
+        let mut out = vec![Vector::<D>::zeros(); self.len()];
+        for (k, &o) in self.st.order.iter().enumerate() {
+            out[o as usize] = self.f[k];
+        }
+        out
+    }
+}
+
+/// The result of a minimisation jam.
+#[derive(Clone, Debug)]
+pub struct MinimizeOutcome<const D: usize> {
+    pub packing: Packing<D>,
+    pub summary: MinimizeSummary,
+}
+
+/// Jams `packing` at constant applied stress by enthalpy minimisation.
+pub fn jam<const D: usize>(
+    packing: &Packing<D>,
+    params: &MinimizeParams,
+    threads: usize,
+    obs: &mut dyn MinimizeObserver<D>,
+) -> Result<MinimizeOutcome<D>> {
+    let mut m = Minimizer::new(packing, params, threads)?;
+    let summary = m.run(obs)?;
+    Ok(MinimizeOutcome {
+        packing: m.packing()?,
+        summary,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// A dense packing (a jittered lattice with overlaps everywhere) in a sheared cell.
+    fn dense<const D: usize>(per_side: usize, seed: u64) -> Packing<D> {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let a = 1.25;
+        let l = a * per_side as f64;
+        let lo = Vector::<D>::from_fn(|k, _| -0.3 * k as f64);
+        let tilts: Vec<f64> = if D == 3 {
+            vec![0.4, -0.3, 0.2]
+        } else {
+            vec![0.5]
+        };
+        let cell = Cell::new(lo, Vector::<D>::repeat(l), &tilts).unwrap();
+        let n = per_side.pow(D as u32);
+        let pos = (0..n)
+            .map(|i| {
+                let s = Vector::<D>::from_fn(|k, _| {
+                    let c = (i / per_side.pow(k as u32)) % per_side;
+                    (c as f64 + 0.5 + 0.15 * (rng.random::<f64>() - 0.5)) / per_side as f64
+                });
+                cell.to_cartesian(&s)
+            })
+            .collect();
+        let diam = (0..n).map(|_| 1.2 + 0.4 * rng.random::<f64>()).collect();
+        Packing::new(cell, pos, diam)
+    }
+
+    fn params() -> MinimizeParams {
+        let mut p = MinimizeParams::new(1e-2);
+        p.overlap_fraction = 1.0;
+        p
+    }
+
+    /// The gradient is the derivative of the enthalpy, for particle and cell variables alike.
+    fn gradient_matches_finite_differences<const D: usize>() {
+        let pk = dense::<D>(if D == 3 { 5 } else { 7 }, 3);
+        let mut m = Minimizer::<D>::new(&pk, &params(), 1).unwrap();
+        // move off the reference so that A ≠ I
+        let mut z = m.st.z.clone();
+        let nv = z.len();
+        for k in 0..Minimizer::<D>::ncell() {
+            z[nv - 1 - k] = 0.003 * (k as f64 + 1.0) * if k % 2 == 0 { 1.0 } else { -1.0 };
+        }
+        m.evaluate(&z, true).unwrap();
+        let g = m.g.clone();
+        let h = 1e-6;
+        let picks: Vec<usize> = (0..D)
+            .chain([5 * D + 1, 17 * D])
+            .chain(nv - Minimizer::<D>::ncell()..nv)
+            .collect();
+        for &k in &picks {
+            let mut zp = z.clone();
+            zp[k] += h;
+            m.evaluate(&zp, true).unwrap();
+            let hp = m.eval.enthalpy;
+            let mut zm = z.clone();
+            zm[k] -= h;
+            m.evaluate(&zm, true).unwrap();
+            let hm = m.eval.enthalpy;
+            let fd = (hp - hm) / (2.0 * h);
+            assert!(
+                (fd - g[k]).abs() <= 1e-6 * (1.0 + g[k].abs()),
+                "variable {k}: finite difference {fd} against gradient {}",
+                g[k]
+            );
+        }
+    }
+
+    #[test]
+    fn gradient_is_exact_2d() {
+        gradient_matches_finite_differences::<2>();
+    }
+
+    #[test]
+    fn gradient_is_exact_3d() {
+        gradient_matches_finite_differences::<3>();
+    }
+}
