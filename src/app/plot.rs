@@ -4,12 +4,16 @@
 //!   law (dashed) and the fit window shaded. Two curves of one packing, with and without rattlers
 //!   (`powerjam sq --exclude-rattlers`), on one chart give the paper's last figure.
 //! - `plot series thermo.csv`: any numeric columns against `step` (φ and P of a jamming run).
+//! - `plot snapshot FILE`: the packing itself, disks to scale in the cell shaded by diameter,
+//!   rattlers marked, optionally the contact network; a slab of a 3d packing
+//!   (see [`crate::plot::snapshot`]).
 
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 
 use crate::fractal::{auto_fit, fit_power_law, AutoWindow, Curve, PowerLawFit};
+use crate::plot::snapshot::{RattlerSource, Slab, Snapshot, SnapshotOptions};
 use crate::plot::{Chart, Series, Style};
 
 /// Arguments of `powerjam plot`.
@@ -25,6 +29,9 @@ pub enum What {
     Sq(SqArgs),
     /// Numeric columns of a CSV (e.g. the thermo table of `powerjam jam`) against a step column.
     Series(SeriesArgs),
+    /// The packing: disks to scale in the cell, shaded by diameter (log scale), rattlers in red,
+    /// optionally the contact network; a slab of a 3d packing.
+    Snapshot(SnapshotArgs),
 }
 
 /// Fit window options shared by `fit` and `plot sq`.
@@ -137,11 +144,103 @@ pub struct SeriesArgs {
     pub output: PathBuf,
 }
 
+/// Arguments of `powerjam plot snapshot`.
+#[derive(Debug, clap::Args)]
+pub struct SnapshotArgs {
+    #[command(flatten)]
+    pub input: crate::app::input::InputArgs,
+    /// 3d: the slab z0:z1 to draw (Cartesian z; equal ends give a plane section). Each sphere
+    /// that intersects it is drawn as its widest cross-section inside the slab. Default: the
+    /// plane through the middle of the cell.
+    #[arg(long, value_parser = Slab::parse)]
+    pub slab: Option<Slab>,
+    /// Draw the contact network, line width ∝ contact force k_n δ.
+    #[arg(long)]
+    pub contacts: bool,
+    /// Contact stiffness k_n of the forces (LJ units: 1, as in the paper).
+    #[arg(long, default_value_t = 1.0)]
+    pub kn: f64,
+    /// Do not mark rattlers (by default they come from the file's rattler column, any name
+    /// containing "ratt", or are computed from the contacts).
+    #[arg(long)]
+    pub no_rattlers: bool,
+    /// Width of the picture in pixels.
+    #[arg(long, default_value_t = 1000)]
+    pub width: u32,
+    /// Title (default: the file, step and particle count).
+    #[arg(long)]
+    pub title: Option<String>,
+    /// Output picture (.png or .svg).
+    #[arg(short, long)]
+    pub output: PathBuf,
+}
+
 pub fn run(args: Args) -> anyhow::Result<()> {
     match args.what {
         What::Sq(a) => run_sq(a),
         What::Series(a) => run_series(a),
+        What::Snapshot(a) => run_snapshot(a),
     }
+}
+
+fn run_snapshot(args: SnapshotArgs) -> anyhow::Result<()> {
+    let loaded = args.input.load()?;
+    let (rattlers, source) = if args.no_rattlers {
+        (RattlerSource::None, "not marked".to_string())
+    } else {
+        match crate::app::sq::rattler_flags(&loaded)? {
+            Some((name, flags)) => (RattlerSource::Given(flags), format!("column {name}")),
+            None => (RattlerSource::Compute, "computed (d+1)-core".to_string()),
+        }
+    };
+    let name = loaded
+        .source
+        .file_name()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let n = crate::with_packing!(&loaded.packing, p => p.len());
+    let title = args.title.clone().unwrap_or_else(|| {
+        format!(
+            "{name}{}: {n} {}",
+            loaded
+                .timestep
+                .map(|t| format!(", step {t}"))
+                .unwrap_or_default(),
+            if loaded.packing.dim() == 2 {
+                "disks"
+            } else {
+                "spheres"
+            }
+        )
+    });
+    let opts = SnapshotOptions {
+        rattlers,
+        contacts: args.contacts.then_some(args.kn),
+        slab: args.slab,
+        title,
+        width: args.width,
+    };
+    let snap = crate::with_packing!(&loaded.packing, p => Snapshot::new(p, &opts))
+        .with_context(|| format!("drawing {}", loaded.source.display()))?;
+    let drawn = snap.save(&args.output)?;
+    println!(
+        "wrote {}: {} of {} particles drawn ({} copies with periodic images){}, rattlers {} ({} drawn){}",
+        args.output.display(),
+        drawn.disks,
+        snap.particles,
+        drawn.images,
+        snap.slab
+            .map(|s| format!(" in the slab z = {s}"))
+            .unwrap_or_default(),
+        source,
+        snap.rattlers_drawn,
+        if args.contacts {
+            format!(", {} contacts", drawn.bonds)
+        } else {
+            String::new()
+        }
+    );
+    Ok(())
 }
 
 /// Reads S(q) tables, naming each by its `--label` (in order) or its file name.

@@ -1,5 +1,7 @@
 //! `powerjam sq FILE`: the static structure factor S(q) of a packing (data file or any dump
 //! frame), radially averaged, as CSV (`-o`), JSON (`--json`) and a log–log plot (`--plot`).
+//! With `--frames`, the average over frames of a multi-frame dump or a dump series
+//! ([`crate::sq::frames`]), in the same table.
 
 use std::path::PathBuf;
 
@@ -8,6 +10,7 @@ use serde::Serialize;
 
 use crate::app::input::{InputArgs, Loaded};
 use crate::packing::Packing;
+use crate::sq::frames::{average_dump, FrameAverage, FrameSelection};
 use crate::sq::{
     dims, human_bytes, parse_bytes, Binning, Method, SqResult, StructureFactor, Weights,
 };
@@ -83,6 +86,12 @@ pub struct Args {
     /// Refuse to start when the estimated peak memory exceeds this (e.g. 4G, 512M).
     #[arg(long, default_value = "4G", value_parser = parse_bytes)]
     pub max_memory: u64,
+    /// Average over frames of a multi-frame dump or a `dump.*` series: all, A:B or A:B:S
+    /// (0-based, B excluded, negative from the end). S_err is then the standard error over
+    /// frames; a box that changes between frames gives each frame its own wave vectors, in
+    /// the same |q| bins.
+    #[arg(long, value_parser = FrameSelection::parse, conflicts_with_all = ["frame", "vectors"])]
+    pub frames: Option<FrameSelection>,
 }
 
 /// The per-atom rattler flags of a loaded frame: the first extra column whose name contains
@@ -124,8 +133,169 @@ struct Summary<'a> {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
+    if let Some(sel) = &args.frames {
+        return run_frames(&args, sel);
+    }
     let loaded = args.input.load()?;
     run_loaded(&args, &loaded)
+}
+
+/// The settings the options ask for.
+fn settings(args: &Args) -> StructureFactor {
+    let binning = if args.shells {
+        Binning::Shells
+    } else if let Some(w) = args.bin_width {
+        Binning::Linear { width: w }
+    } else {
+        Binning::Log {
+            per_decade: args.bins_per_decade,
+        }
+    };
+    StructureFactor {
+        method: args.method,
+        tol: args.tol,
+        q_min: args.qmin,
+        q_max: args.qmax,
+        binning,
+        modes: args.modes,
+        fold: args.fold,
+        sigma: args.sigma,
+        max_per_bin: args.max_per_bin,
+        seed: args.seed,
+        max_memory: Some(args.max_memory),
+        keep_vectors: args.vectors.is_some(),
+        progress: true,
+    }
+}
+
+fn weights(args: &Args) -> Weights {
+    match args.weights {
+        WeightArg::Unit => Weights::Unit,
+        WeightArg::Volume => Weights::Volume,
+    }
+}
+
+#[derive(Serialize)]
+struct FramesSummary<'a> {
+    file: String,
+    frames_selected: String,
+    dim: usize,
+    rattlers_excluded: bool,
+    weights: &'static str,
+    average: &'a FrameAverage,
+}
+
+/// `sq --frames`: each selected frame as the one-frame command would compute it, then the
+/// average (the library does the reading and the averaging).
+fn run_frames(args: &Args, sel: &FrameSelection) -> anyhow::Result<()> {
+    let path = &args.input.input;
+    anyhow::ensure!(
+        crate::app::input::is_dump(path)?,
+        "--frames averages the frames of a dump; {} is a data file (one configuration)",
+        path.display()
+    );
+    let sf = settings(args);
+    let w = weights(args);
+    let mut dim = 0;
+    let avg = average_dump(
+        path,
+        sel,
+        args.input.dim.map(|d| d as usize),
+        |k, fp| -> anyhow::Result<(SqResult, usize)> {
+            let loaded = Loaded {
+                packing: fp.packing,
+                extra: fp.extra,
+                timestep: Some(fp.timestep),
+                source: path.clone(),
+            };
+            dim = loaded.packing.dim();
+            let flags = if args.exclude_rattlers {
+                match rattler_flags(&loaded)? {
+                    Some((_, f)) => Some(f),
+                    None => Some(
+                        crate::with_packing!(&loaded.packing, p => crate::contacts::rattler_flags(p, None))?,
+                    ),
+                }
+            } else {
+                None
+            };
+            crate::with_packing!(&loaded.packing, full => {
+                let subset;
+                let p = match &flags {
+                    Some(f) => {
+                        anyhow::ensure!(
+                            f.len() == full.len(),
+                            "{}: frame {k}: {} rattler flags for {} atoms",
+                            path.display(),
+                            f.len(),
+                            full.len()
+                        );
+                        subset = full.subset(&f.iter().map(|r| !r).collect::<Vec<_>>());
+                        anyhow::ensure!(
+                            !subset.is_empty(),
+                            "{}: frame {k}: every atom is a rattler; nothing is left for S(q)",
+                            path.display()
+                        );
+                        &subset
+                    }
+                    None => full,
+                };
+                eprintln!(
+                    "sq: frame {k} (step {}): {} of {} particles",
+                    fp.timestep,
+                    p.len(),
+                    full.len()
+                );
+                let res = sf.compute(p, &w).with_context(|| format!("{}: frame {k}", path.display()))?;
+                Ok((res, p.len()))
+            })
+        },
+    )?;
+    let res = &avg.result;
+    for w in &res.warnings {
+        eprintln!("sq: warning: {w}");
+    }
+    eprintln!(
+        "sq: {} frames averaged{}; S_err: {}",
+        avg.frames.len(),
+        if avg.box_changes {
+            " (the box changes between frames: wave vectors per frame)"
+        } else {
+            " (fixed box)"
+        },
+        avg.error_estimate
+    );
+    if let Some(out) = &args.output {
+        res.write_csv(out)
+            .with_context(|| format!("writing {}", out.display()))?;
+    }
+    if let Some(plot) = &args.plot {
+        let title = format!(
+            "S(q) of {}, {} frames ({})",
+            path.file_name()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default(),
+            avg.frames.len(),
+            args.method
+        );
+        res.chart(&title).save(plot)?;
+    }
+    if args.json {
+        crate::app::print_json(&FramesSummary {
+            file: path.display().to_string(),
+            frames_selected: sel.to_string(),
+            dim,
+            rattlers_excluded: args.exclude_rattlers,
+            weights: match args.weights {
+                WeightArg::Unit => "unit",
+                WeightArg::Volume => "volume",
+            },
+            average: &avg,
+        })?;
+    } else if args.output.is_none() {
+        print!("{}", res.to_csv());
+    }
+    Ok(())
 }
 
 /// [`run`] on a frame already loaded (the file named in `args.input` is not read again).
@@ -172,30 +342,7 @@ fn run_dim<const D: usize>(
         }
         None => full,
     };
-    let binning = if args.shells {
-        Binning::Shells
-    } else if let Some(w) = args.bin_width {
-        Binning::Linear { width: w }
-    } else {
-        Binning::Log {
-            per_decade: args.bins_per_decade,
-        }
-    };
-    let sf = StructureFactor {
-        method: args.method,
-        tol: args.tol,
-        q_min: args.qmin,
-        q_max: args.qmax,
-        binning,
-        modes: args.modes,
-        fold: args.fold,
-        sigma: args.sigma,
-        max_per_bin: args.max_per_bin,
-        seed: args.seed,
-        max_memory: Some(args.max_memory),
-        keep_vectors: args.vectors.is_some(),
-        progress: true,
-    };
+    let sf = settings(args);
     let plan = sf.plan(&p.cell, p.len())?;
     let l0 = &plan.levels[0];
     eprintln!(
@@ -221,11 +368,7 @@ fn run_dim<const D: usize>(
         },
         human_bytes(plan.memory_bytes)
     );
-    let weights = match args.weights {
-        WeightArg::Unit => Weights::Unit,
-        WeightArg::Volume => Weights::Volume,
-    };
-    let res = sf.compute(p, &weights)?;
+    let res = sf.compute(p, &weights(args))?;
     for w in &res.warnings {
         eprintln!("sq: warning: {w}");
     }

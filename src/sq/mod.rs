@@ -25,10 +25,14 @@
 //! yields `ρ(f n')`, so `q` up to 10 in a box of side 10³ needs a few levels of a 256³ grid
 //! rather than one 3000³ grid. Each radial bin ([`binning`]) is taken from the level covering it
 //! with the most vectors, recorded in [`SqBin::level`].
+//!
+//! Trajectories: [`frames`] averages S(q) over the frames of a dump or a dump series, with the
+//! spread between frames as the error.
 
 pub mod binning;
 pub mod direct;
 pub mod fold;
+pub mod frames;
 pub mod kernel;
 pub mod lattice;
 pub mod nufft;

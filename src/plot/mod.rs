@@ -4,6 +4,11 @@
 //! with a fitted power law and its window shaded, curves before and after a collapse, time
 //! series of φ and P, and speed-versus-accuracy scatter charts. The format follows the file
 //! extension; files are written atomically like every other output.
+//!
+//! Pictures of the particles themselves (disks to scale in the cell, shaded by size, rattlers
+//! marked, the contact network) are in [`snapshot`].
+
+pub mod snapshot;
 
 use std::path::{Path, PathBuf};
 use std::sync::Once;
@@ -388,7 +393,7 @@ pub fn palette(k: usize) -> RGBColor {
     RGBColor(r, g, b)
 }
 
-fn register_fonts() {
+pub(crate) fn register_fonts() {
     static ONCE: Once = Once::new();
     ONCE.call_once(|| {
         let _ = plotters::style::register_font(
@@ -400,7 +405,7 @@ fn register_fonts() {
     });
 }
 
-fn temp_sibling(path: &Path) -> Result<PathBuf> {
+pub(crate) fn temp_sibling(path: &Path) -> Result<PathBuf> {
     let dir = crate::output::output_folder(path)?;
     let name = path
         .file_name()
@@ -409,7 +414,7 @@ fn temp_sibling(path: &Path) -> Result<PathBuf> {
     Ok(dir.join(format!(".{name}.{}.tmp.png", std::process::id())))
 }
 
-fn plot_error(path: &Path, e: impl std::fmt::Display) -> Error {
+pub(crate) fn plot_error(path: &Path, e: impl std::fmt::Display) -> Error {
     Error::External(format!("{}: cannot draw chart: {e}", path.display()))
 }
 
