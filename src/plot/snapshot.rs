@@ -10,7 +10,7 @@
 //!
 //! **3d: a slab.** A 3d packing is cut by a slab `z0 ≤ z ≤ z1` (Cartesian z; the default is the
 //! plane through the middle of the cell, `z0 = z1`). A sphere is drawn when it intersects the
-//! slab (its nearest periodic image in z counts), as its *widest cross-section inside the
+//! slab (once: by its periodic image in z nearest to the slab), as its *widest cross-section inside the
 //! slab*: the full disk of radius `R` when its centre lies in the slab, else the circle where
 //! the nearer slab face cuts it, of radius `√(R² − Δz²)`. A zero-thickness slab is therefore an
 //! exact plane section (no two circles overlap by more than the packing's own overlaps), and a
@@ -313,96 +313,106 @@ impl Snapshot {
 
         let h = p.cell.h();
         let lo = p.cell.lo();
-        let (cell, slab, mut disks) = if D == 2 {
-            if opts.slab.is_some() {
-                return Err(Error::Param(
-                    "--slab cuts a 3d packing; this one is 2d (every disk is drawn)".into(),
-                ));
-            }
-            let cell = PlaneCell {
-                origin: [lo[0], lo[1]],
-                lx: h[(0, 0)],
-                ly: h[(1, 1)],
-                xy: h[(0, 1)],
-            };
-            let disks = p
-                .positions
-                .iter()
-                .enumerate()
-                .map(|(i, r)| {
-                    let s = p.cell.wrapped_reduced(r);
-                    Disk {
-                        particle: i,
-                        s: [s[0], s[1]],
-                        radius: 0.5 * p.diameters[i],
-                        diameter: p.diameters[i],
-                        rattler: flag(i),
-                    }
-                })
-                .collect::<Vec<_>>();
-            (cell, None, disks)
-        } else {
-            let lz = h[(2, 2)];
-            let (zlo, zhi) = (lo[2], lo[2] + lz);
-            let slab = opts.slab.unwrap_or(Slab {
-                z0: zlo + 0.5 * lz,
-                z1: zlo + 0.5 * lz,
-            });
-            if slab.z0 < zlo || slab.z1 > zhi {
-                return Err(Error::Param(format!(
-                    "--slab {slab}: the slab must lie within the cell's z range {zlo}:{zhi}"
-                )));
-            }
-            let t = (slab.mid() - zlo) / lz;
-            let cell = PlaneCell {
-                origin: [lo[0] + t * h[(0, 2)], lo[1] + t * h[(1, 2)]],
-                lx: h[(0, 0)],
-                ly: h[(1, 1)],
-                xy: h[(0, 1)],
-            };
-            // (depth, disk): sorted by height so higher spheres cover lower ones
-            let mut cut: Vec<(f64, Disk)> = p
-                .positions
-                .par_iter()
-                .enumerate()
-                .flat_map_iter(|(i, r)| {
-                    let s = p.cell.wrapped_reduced(r);
-                    let w = p.cell.to_cartesian(&s);
-                    let rad = 0.5 * p.diameters[i];
-                    let z = w[2];
-                    // images in z within reach of the slab
-                    let k_lo = ((slab.z0 - rad - z) / lz).floor() as i64;
-                    let k_hi = ((slab.z1 + rad - z) / lz).ceil() as i64;
-                    (k_lo..=k_hi).filter_map(move |k| {
-                        let zk = z + k as f64 * lz;
-                        let dz = (slab.z0 - zk).max(zk - slab.z1).max(0.0);
-                        if dz >= rad {
-                            return None;
+        let (cell, slab, mut disks) =
+            if D == 2 {
+                if opts.slab.is_some() {
+                    return Err(Error::Param(
+                        "--slab cuts a 3d packing; this one is 2d (every disk is drawn)".into(),
+                    ));
+                }
+                let cell = PlaneCell {
+                    origin: [lo[0], lo[1]],
+                    lx: h[(0, 0)],
+                    ly: h[(1, 1)],
+                    xy: h[(0, 1)],
+                };
+                let disks = p
+                    .positions
+                    .iter()
+                    .enumerate()
+                    .map(|(i, r)| {
+                        let s = p.cell.wrapped_reduced(r);
+                        Disk {
+                            particle: i,
+                            s: [s[0], s[1]],
+                            radius: 0.5 * p.diameters[i],
+                            diameter: p.diameters[i],
+                            rattler: flag(i),
                         }
-                        let kf = k as f64;
-                        let xy = [w[0] + kf * h[(0, 2)], w[1] + kf * h[(1, 2)]];
-                        Some((
-                            zk,
-                            Disk {
-                                particle: i,
-                                s: cell.wrapped(xy),
-                                radius: (rad * rad - dz * dz).sqrt(),
-                                diameter: p.diameters[i],
-                                rattler: flag(i),
-                            },
-                        ))
                     })
-                })
-                .collect();
-            if cut.is_empty() {
-                return Err(Error::Param(format!(
+                    .collect::<Vec<_>>();
+                (cell, None, disks)
+            } else {
+                let lz = h[(2, 2)];
+                let (zlo, zhi) = (lo[2], lo[2] + lz);
+                let slab = opts.slab.unwrap_or(Slab {
+                    z0: zlo + 0.5 * lz,
+                    z1: zlo + 0.5 * lz,
+                });
+                if slab.z0 < zlo || slab.z1 > zhi {
+                    return Err(Error::Param(format!(
+                        "--slab {slab}: the slab must lie within the cell's z range {zlo}:{zhi}"
+                    )));
+                }
+                let t = (slab.mid() - zlo) / lz;
+                let cell = PlaneCell {
+                    origin: [lo[0] + t * h[(0, 2)], lo[1] + t * h[(1, 2)]],
+                    lx: h[(0, 0)],
+                    ly: h[(1, 1)],
+                    xy: h[(0, 1)],
+                };
+                // (depth, disk): sorted by height so higher spheres cover lower ones
+                let mut cut: Vec<(f64, Disk)> =
+                    p.positions
+                        .par_iter()
+                        .enumerate()
+                        .filter_map(|(i, r)| {
+                            let s = p.cell.wrapped_reduced(r);
+                            let w = p.cell.to_cartesian(&s);
+                            let rad = 0.5 * p.diameters[i];
+                            let z = w[2];
+                            // the image in z nearest to the slab (each sphere is drawn at most once)
+                            let k_lo = ((slab.z0 - rad - z) / lz).floor() as i64;
+                            let k_hi = ((slab.z1 + rad - z) / lz).ceil() as i64;
+                            let (k, dz) =
+                                (k_lo..=k_hi)
+                                    .map(|k| {
+                                        let zk = z + k as f64 * lz;
+                                        (k, (slab.z0 - zk).max(zk - slab.z1).max(0.0))
+                                    })
+                                    .fold((0i64, f64::INFINITY), |best, c| {
+                                        if c.1 < best.1 {
+                                            c
+                                        } else {
+                                            best
+                                        }
+                                    });
+                            if !(dz < rad) {
+                                return None;
+                            }
+                            let kf = k as f64;
+                            let xy = [w[0] + kf * h[(0, 2)], w[1] + kf * h[(1, 2)]];
+                            Some((
+                                z + kf * lz,
+                                Disk {
+                                    particle: i,
+                                    s: cell.wrapped(xy),
+                                    radius: (rad * rad - dz * dz).sqrt(),
+                                    diameter: p.diameters[i],
+                                    rattler: flag(i),
+                                },
+                            ))
+                        })
+                        .collect();
+                if cut.is_empty() {
+                    return Err(Error::Param(format!(
                     "--slab {slab}: no sphere intersects the slab; widen it or move it (the cell \
                      spans z {zlo}:{zhi})"
                 )));
-            }
-            cut.sort_by(|a, b| a.0.total_cmp(&b.0));
-            (cell, Some(slab), cut.into_iter().map(|c| c.1).collect())
-        };
+                }
+                cut.sort_by(|a, b| a.0.total_cmp(&b.0));
+                (cell, Some(slab), cut.into_iter().map(|c| c.1).collect())
+            };
         disks.shrink_to_fit();
 
         let mut bonds = Vec::new();
