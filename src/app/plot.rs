@@ -184,7 +184,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 }
 
 fn run_snapshot(args: SnapshotArgs) -> anyhow::Result<()> {
+    let t0 = std::time::Instant::now();
     let loaded = args.input.load()?;
+    let t_read = t0.elapsed().as_secs_f64();
     let (rattlers, source) = if args.no_rattlers {
         (RattlerSource::None, "not marked".to_string())
     } else {
@@ -220,9 +222,21 @@ fn run_snapshot(args: SnapshotArgs) -> anyhow::Result<()> {
         title,
         width: args.width,
     };
+    let t1 = std::time::Instant::now();
     let snap = crate::with_packing!(&loaded.packing, p => Snapshot::new(p, &opts))
         .with_context(|| format!("drawing {}", loaded.source.display()))?;
+    let t_prep = t1.elapsed().as_secs_f64();
+    let t2 = std::time::Instant::now();
     let drawn = snap.save(&args.output)?;
+    eprintln!(
+        "snapshot: read {t_read:.2} s, select{} {t_prep:.2} s, draw and write {:.2} s",
+        if matches!(opts.rattlers, RattlerSource::Compute) || args.contacts {
+            " + contacts"
+        } else {
+            ""
+        },
+        t2.elapsed().as_secs_f64()
+    );
     println!(
         "wrote {}: {} of {} particles drawn ({} copies with periodic images){}, rattlers {} ({} drawn){}",
         args.output.display(),

@@ -1110,7 +1110,8 @@ mod tests {
     #[test]
     fn colour_bar_ticks() {
         assert_eq!(bar_ticks(1.0, 32.0), vec![1.0, 2.0, 5.0, 10.0, 20.0]);
-        assert_eq!(bar_ticks(1.0, 5.0), vec![1.0, 2.0, 3.0, 4.0, 5.0]);
+        assert_eq!(bar_ticks(1.0, 5.0), vec![1.0, 2.0, 5.0]);
+        assert_eq!(bar_ticks(1.0, 4.5), vec![1.0, 2.0, 3.0, 4.0]);
         assert_eq!(bar_ticks(1.2, 1.3), vec![1.2, 1.3]);
     }
 
