@@ -37,7 +37,7 @@ fn opts(slab: Option<Slab>) -> SnapshotOptions {
 /// `(particle, section radius)` of the drawn disks, by particle.
 fn drawn(s: &Snapshot) -> Vec<(usize, f64)> {
     let mut v: Vec<(usize, f64)> = s.disks.iter().map(|d| (d.particle, d.radius)).collect();
-    v.sort_by(|a, b| a.0.cmp(&b.0));
+    v.sort_by_key(|d| d.0);
     v
 }
 

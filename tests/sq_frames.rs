@@ -163,7 +163,7 @@ fn fixed_box_average_is_exactly_the_mean_of_the_frames_and_fit_reads_it() {
     assert_average(&table(&sel).1, &[frames[1].clone(), frames[3].clone()]);
     // negative indices count from the end: -2: is frames 2 and 3
     let tail = dir.path().join("tail.csv");
-    sq(&dump, &["--frames=-2:"], &tail);
+    sq(&dump, &["--frames", "-2:"], &tail);
     assert_average(&table(&tail).1, &[frames[2].clone(), frames[3].clone()]);
 
     // fit and Curve read the averaged table like any other

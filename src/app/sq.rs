@@ -90,7 +90,12 @@ pub struct Args {
     /// (0-based, B excluded, negative from the end). S_err is then the standard error over
     /// frames; a box that changes between frames gives each frame its own wave vectors, in
     /// the same |q| bins.
-    #[arg(long, value_parser = FrameSelection::parse, conflicts_with_all = ["frame", "vectors"])]
+    #[arg(
+        long,
+        allow_hyphen_values = true,
+        value_parser = FrameSelection::parse,
+        conflicts_with_all = ["frame", "vectors"]
+    )]
     pub frames: Option<FrameSelection>,
 }
 

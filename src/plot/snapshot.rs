@@ -17,7 +17,9 @@
 //! thick slab shows every sphere it holds at full size; spheres are drawn from low to high z,
 //! so the picture is the slab seen from +z. The in-plane cell is the slab's mid-plane section
 //! of the triclinic cell: the parallelogram spanned by `a` and `b`, shifted by the tilts `xz`,
-//! `yz` to that height; each sphere is wrapped into it along `a` and `b`.
+//! `yz` to that height; each sphere is wrapped into it along `a` and `b`. Contact lines join
+//! the in-plane centres of touching spheres that are both drawn (the contact point itself may
+//! lie off the plane).
 //!
 //! **How it is drawn.** PNGs are rasterised straight into an RGB buffer, in bands of rows on
 //! all threads, each disk as scanline spans (a pixel belongs to a disk when its centre does;
