@@ -336,3 +336,50 @@ fn cli_refuses_unknown_formats_and_slabs_of_2d_packings() {
     // nothing written
     assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
 }
+
+#[test]
+fn disks_smaller_than_a_pixel_still_colour_the_pixel_of_their_centre() {
+    // at the default width a 200-unit cell is 3.7 pixels per unit: D = 0.05 is 0.19 px wide
+    let cell = Cell::<2>::cube(200.0).unwrap();
+    let p = Packing::new(
+        cell,
+        vec![Vector2::new(50.3, 70.6), Vector2::new(150.0, 150.0)],
+        vec![0.05, 20.0],
+    );
+    let snap = Snapshot::new(&p, &options(RattlerSource::None)).unwrap();
+    let (_, buf, drawn) = snap.rasterize();
+    assert_eq!(drawn.images, 2);
+    let l = snap.layout();
+    let (x, y) = l.to_pixel([50.3, 70.6]);
+    let at = |i: usize, j: usize| {
+        let o = (j * l.width as usize + i) * 3;
+        [buf[o], buf[o + 1], buf[o + 2]]
+    };
+    let (i, j) = (x.floor() as usize, y.floor() as usize);
+    assert_eq!(at(i, j), rgb(snap.shade(0.05)));
+    // and only that pixel
+    let coloured = (j - 2..=j + 2)
+        .flat_map(|b| (i - 2..=i + 2).map(move |a| (a, b)))
+        .filter(|&(a, b)| at(a, b) != rgb(BACKGROUND))
+        .count();
+    assert_eq!(coloured, 1);
+}
+
+#[test]
+fn widths_and_stiffnesses_outside_their_range_are_refused() {
+    let p = three_disks(0.0);
+    let mut o = options(RattlerSource::None);
+    o.width = 100;
+    let e = Snapshot::new(&p, &o).unwrap_err();
+    assert!(e.to_string().contains("400 to 20000 pixels"), "{e}");
+    let mut o = options(RattlerSource::None);
+    o.contacts = Some(-1.0);
+    let e = Snapshot::new(&p, &o).unwrap_err();
+    assert!(e.to_string().contains("--kn -1"), "{e}");
+    let o = options(RattlerSource::Given(vec![true]));
+    let e = Snapshot::new(&p, &o).unwrap_err();
+    assert!(
+        e.to_string().contains("1 rattler flags for 3 particles"),
+        "{e}"
+    );
+}
