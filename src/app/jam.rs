@@ -69,10 +69,6 @@ pub struct MinimizeArgs {
     /// Largest strain step of the cell per iteration (minimize; at most 0.1).
     #[arg(long, default_value_t = 0.05)]
     pub max_strain: f64,
-    /// Evaluations without halving the best residual after which the cell is held fixed until
-    /// the structure is balanced (minimize; 0: never).
-    #[arg(long, default_value_t = 0)]
-    pub balance_after: u64,
 }
 
 /// Arguments of `powerjam jam`.
@@ -432,7 +428,6 @@ impl Args {
         p.memory = self.minimize.memory;
         p.max_displacement = self.minimize.max_displacement;
         p.max_strain = self.minimize.max_strain;
-        p.balance_after = self.minimize.balance_after;
         p.skin = self.protocol.skin;
         p.overlap_fraction = self.overlap_fraction;
         p.thermo_every = self.protocol.thermo_every.min(100);

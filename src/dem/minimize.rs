@@ -101,9 +101,6 @@ pub struct MinimizeParams {
     /// The cell is a degree of freedom (enthalpy at `p_a`); false minimises the energy `U` in
     /// the fixed input cell (the halt then tests the force balance only).
     pub cell_free: bool,
-    /// Evaluations without halving the best residual after which an enthalpy stage hands over
-    /// to a balance of the current structure in its fixed cell (0: never).
-    pub balance_after: u64,
 }
 
 impl MinimizeParams {
@@ -122,7 +119,6 @@ impl MinimizeParams {
             thermo_every: 100,
             overlap_fraction: 0.5,
             cell_free: true,
-            balance_after: 0,
         }
     }
 
@@ -313,12 +309,6 @@ pub struct MinimizeState {
     /// pair order included, so a resumed run continues bit for bit).
     held: Vec<f64>,
     held_a: Vec<f64>,
-    /// True while the cell is held fixed to balance the forces of the current structure.
-    balancing: bool,
-    /// Best residual of the current enthalpy stage and the evaluation that reached it.
-    best: (f64, u64),
-    /// Stages of each kind so far (enthalpy, fixed-cell balance).
-    stages: (u64, u64),
 }
 
 impl MinimizeState {
@@ -469,9 +459,6 @@ impl<const D: usize> Minimizer<D> {
             thermo: Vec::new(),
             held: Vec::new(),
             held_a: Vec::new(),
-            balancing: !params.cell_free,
-            best: (f64::INFINITY, 0),
-            stages: (1, 0),
         };
         let mut m = Self::from_state(st, threads)?;
         m.refuse_overlaps()?;
@@ -911,9 +898,9 @@ impl<const D: usize> Minimizer<D> {
         }
     }
 
-    /// The cell is a variable of the current stage.
+    /// The cell is a variable (enthalpy) or held (energy in the input cell).
     fn cell_active(&self) -> bool {
-        self.st.params.cell_free && !self.st.balancing
+        self.st.params.cell_free
     }
 
     /// The halt test: forces balanced and, when the cell is free, every stress at its target.
@@ -1070,44 +1057,7 @@ impl<const D: usize> Minimizer<D> {
             } else {
                 self.st.stalls += 1;
             }
-            let residual = self.residual();
             self.st.halted = self.converged();
-            if !self.st.halted && self.st.params.cell_free {
-                if self.st.balancing && residual < self.st.params.tol_f {
-                    // the structure is balanced in its cell: free the cell again
-                    self.st.balancing = false;
-                    if std::env::var_os("PJ_DEBUG").is_some() {
-                        eprintln!("free at {} rho {:.5}", self.st.evaluations, self.row().rho);
-                    }
-                    self.st.best = (residual, self.st.evaluations);
-                    self.st.stages.0 += 1;
-                    self.st.stalls = 0;
-                    self.restart()?;
-                    continue;
-                }
-                if !self.st.balancing {
-                    if residual < 0.5 * self.st.best.0 {
-                        self.st.best = (residual, self.st.evaluations);
-                    } else if self.st.params.balance_after > 0
-                        && self.st.evaluations - self.st.best.1 > self.st.params.balance_after
-                    {
-                        // creeping at the target pressure: balance the structure in a fixed cell
-                        self.st.balancing = true;
-                        if std::env::var_os("PJ_DEBUG").is_some() {
-                            eprintln!(
-                                "balance at {} rho {:.5} res {:.3e}",
-                                self.st.evaluations,
-                                self.row().rho,
-                                residual
-                            );
-                        }
-                        self.st.stages.1 += 1;
-                        self.st.stalls = 0;
-                        self.restart()?;
-                        continue;
-                    }
-                }
-            }
             if !self.st.halted && self.st.stalls >= MAX_STALLS {
                 let row = self.row();
                 return Err(Error::Unstable(format!(
