@@ -1,16 +1,18 @@
 //! `powerjam fit`: the fractal dimension d_f from `S(q) ~ q^−d_f`.
 //!
-//! Weighted least squares of ln S on ln q over `--qmin … --qmax` (default the paper's
-//! 0.08–0.8), or over the window found by `--auto`, which refuses with "no fractal regime: …"
-//! when the constant-slope range is too short. Reports d_f with its regression, bootstrap and
-//! window-variation errors, the window and its width in decades.
+//! Least squares of ln S on ln q, every log-spaced bin weighing the same by default
+//! (`--weighting`), over `--qmin … --qmax`; without them over `[1.5 · 2π/λ, 1]` when λ is known
+//! (`--lambda`, or the diameters of the particle file named by `--packing`), else the paper's
+//! 0.08–0.8; or over the window found by `--auto`, which refuses with "no fractal regime: …"
+//! where there is none. Reports d_f with the parts of its uncertainty (regression, bootstrap over
+//! bins, bootstrap over wave vectors, window variation), the window and its width in decades.
 
 use std::path::PathBuf;
 
 use serde::Serialize;
 
 use crate::app::plot::{sq_chart, WindowArgs};
-use crate::fractal::{auto_fit, fit_power_law, Curve, LocalSlopes, PowerLawFit};
+use crate::fractal::{auto_fit, fit_power_law_with, Curve, LocalSlopes, PowerLawFit};
 
 /// Arguments of `powerjam fit`.
 #[derive(Debug, clap::Args)]
@@ -31,6 +33,30 @@ pub struct Args {
     /// Write the local slopes d ln S / d ln q as CSV here (with --auto).
     #[arg(long, requires = "auto")]
     pub local_slopes: Option<PathBuf>,
+    /// Particle file (data or dump) of the S(q): λ is the ratio of its largest to smallest
+    /// diameter (instead of --lambda).
+    #[arg(long, conflicts_with = "lambda")]
+    pub packing: Option<PathBuf>,
+}
+
+/// λ of a particle file: its largest over its smallest diameter.
+pub fn lambda_of_file(path: &std::path::Path) -> anyhow::Result<f64> {
+    let loaded = crate::app::input::InputArgs {
+        input: path.to_path_buf(),
+        frame: None,
+        dim: None,
+    }
+    .load()?;
+    let d: &[f64] = crate::with_packing!(&loaded.packing, p => &p.diameters);
+    let (lo, hi) = d
+        .iter()
+        .fold((f64::INFINITY, 0.0f64), |(a, b), &v| (a.min(v), b.max(v)));
+    anyhow::ensure!(
+        lo > 0.0 && hi.is_finite(),
+        "{}: diameters must be positive to give λ",
+        path.display()
+    );
+    Ok(hi / lo)
 }
 
 #[derive(Serialize)]
@@ -38,8 +64,11 @@ struct Report<'a> {
     file: String,
     #[serde(flatten)]
     fit: &'a PowerLawFit,
-    /// "explicit", "paper-default" or "auto".
+    /// "explicit", "lambda-default", "paper-default" or "auto".
     window_source: &'static str,
+    /// λ when known (from --lambda or --packing).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    lambda: Option<f64>,
     /// With --auto: the range searched and the settings used.
     #[serde(skip_serializing_if = "Option::is_none")]
     search: Option<Search>,
@@ -52,6 +81,8 @@ struct Search {
     slope_tol: f64,
     min_decades: f64,
     local_decades: f64,
+    /// Drift of the slope across the window found.
+    slope_drift: f64,
 }
 
 #[derive(Serialize)]
@@ -60,8 +91,11 @@ struct SlopeRow {
     local_slope: f64,
 }
 
-pub fn run(args: Args) -> anyhow::Result<()> {
+pub fn run(mut args: Args) -> anyhow::Result<()> {
     let curve = Curve::read_csv(&args.file)?;
+    if let Some(p) = &args.packing {
+        args.window.lambda = Some(lambda_of_file(p)?);
+    }
     let mut search = None;
     let (fit, source, local): (PowerLawFit, &str, Option<LocalSlopes>) = if args.window.auto {
         let (f, w) = auto_fit(&curve, &args.window.auto_window()).map_err(|e| {
@@ -79,16 +113,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             slope_tol: o.slope_tol,
             min_decades: o.min_decades,
             local_decades: o.local_decades,
+            slope_drift: w.slope_drift,
         });
         (f, "auto", Some(w.local))
     } else {
-        let (a, b) = args.window.explicit();
-        let source = if args.window.qmin.is_none() && args.window.qmax.is_none() {
-            "paper-default"
-        } else {
-            "explicit"
-        };
-        let f = fit_power_law(&curve, a, b)
+        let ((a, b), source) = args
+            .window
+            .explicit()
+            .map_err(|e| anyhow::anyhow!("{}: {e}", args.file.display()))?;
+        let f = fit_power_law_with(&curve, a, b, &args.window.fit_options())
             .map_err(|e| anyhow::anyhow!("{}: {e}", args.file.display()))?;
         (f, source, None)
     };
@@ -99,6 +132,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         file: args.file.display().to_string(),
         fit: &fit,
         window_source: source,
+        lambda: args.window.lambda,
         search,
     };
     if let Some(path) = &args.output {
@@ -116,26 +150,25 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         crate::app::print_json(&report)?;
     } else {
         println!(
-            "{}: d_f = {:.4} ± {:.4}   (regression {:.4}, bootstrap {:.4}, window variation {:.4})",
+            "{}: d_f = {:.4} ± {:.4}   (regression {:.4}, bootstrap over bins {:.4}, over wave \
+             vectors {:.4}, window variation {:.4})",
             args.file.display(),
             fit.d_f,
             fit.uncertainty,
             fit.stderr,
-            fit.bootstrap_err,
+            fit.bootstrap_bins,
+            fit.bootstrap_vectors,
             fit.window_err
         );
         println!(
-            "  window {:.5} ≤ q ≤ {:.5} ({:.2} decades, {} points, {}{}), S ≈ {:.4e} q^-d_f, χ²_red = {:.3}",
+            "  window {:.5} ≤ q ≤ {:.5} ({:.2} decades, {} points in {} bins, {}, {}), S ≈ {:.4e} q^-d_f, χ²_red = {:.3}",
             fit.q_min,
             fit.q_max,
             fit.decades,
             fit.points,
+            fit.bins,
             source,
-            match fit.weighting {
-                crate::fractal::Weighting::StandardError => ", weighted by standard errors",
-                crate::fractal::Weighting::VectorCount => ", weighted by vector counts",
-                crate::fractal::Weighting::Uniform => ", unweighted",
-            },
+            fit.weighting.describe(),
             fit.amplitude,
             fit.chi2_red
         );

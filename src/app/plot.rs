@@ -9,7 +9,10 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 
-use crate::fractal::{auto_fit, fit_power_law, AutoWindow, Curve, PowerLawFit};
+use crate::fractal::{
+    auto_fit, fit_power_law_with, lambda_window, AutoWindow, Curve, FitOptions, PowerLawFit,
+    Weighting,
+};
 use crate::plot::{Chart, Series, Style};
 
 /// Arguments of `powerjam plot`.
@@ -30,38 +33,51 @@ pub enum What {
 /// Fit window options shared by `fit` and `plot sq`.
 #[derive(Debug, Clone, clap::Args)]
 pub struct WindowArgs {
-    /// Lower end of the fit window.
+    /// Lower end of the fit window (default: 1.5 · 2π/λ when λ is known, else the paper's 0.08).
     #[arg(long)]
     pub qmin: Option<f64>,
-    /// Upper end of the fit window.
+    /// Upper end of the fit window (default: 1 when λ is known, else the paper's 0.8).
     #[arg(long)]
     pub qmax: Option<f64>,
-    /// Find the window: the widest range between 2π/λ and --q-hi where the local slope is
-    /// constant within --slope-tol.
+    /// Find the window: the widest range between 2π/λ and --q-hi where ln S is straight in
+    /// ln q (its slope drifts by at most ±--slope-tol).
     #[arg(long, conflicts_with_all = ["qmin", "qmax"])]
     pub auto: bool,
-    /// Largest size ratio λ, setting the lower end 2π/λ of the automatic search (default: the
-    /// smallest q of the data).
-    #[arg(long, requires = "auto")]
+    /// Largest size ratio λ: the default window runs from 1.5 · 2π/λ to 1, the automatic search
+    /// from 2π/λ (default search: from the smallest q of the data).
+    #[arg(long)]
     pub lambda: Option<f64>,
+    /// How the points are weighted: log-bins (equal weight per log-spaced bin, the calibrated
+    /// default), points, stderr (1/σ² from the standard errors) or counts (1/σ² = vector count).
+    #[arg(long, value_enum, default_value = "log-bins")]
+    pub weighting: Weighting,
     /// Upper end of the automatic search.
     #[arg(long, default_value_t = 1.0, requires = "auto")]
     pub q_hi: f64,
-    /// Local slopes must stay within ± this of each other's midpoint.
-    #[arg(long, default_value_t = 0.1, requires = "auto")]
+    /// The slope may drift by at most ± this across the window.
+    #[arg(long, default_value_t = 0.05, requires = "auto")]
     pub slope_tol: f64,
     /// Narrowest acceptable fractal regime, in decades.
-    #[arg(long, default_value_t = 0.6, requires = "auto")]
+    #[arg(long, default_value_t = 0.8, requires = "auto")]
     pub min_decades: f64,
     /// Width of the sliding window of the local slope, in decades.
     #[arg(long, default_value_t = 0.25, requires = "auto")]
     pub local_decades: f64,
 }
 
-/// The paper's window for 3d packings, used when neither `--qmin/--qmax` nor `--auto` is given.
+/// The paper's window for 3d packings with λ = 100, used when neither `--qmin/--qmax`,
+/// `--auto` nor λ is given.
 pub const PAPER_WINDOW: (f64, f64) = (0.08, 0.8);
 
 impl WindowArgs {
+    /// Settings of the fit.
+    pub fn fit_options(&self) -> FitOptions {
+        FitOptions {
+            weighting: self.weighting,
+            ..Default::default()
+        }
+    }
+
     /// Settings of the automatic search.
     pub fn auto_window(&self) -> AutoWindow {
         AutoWindow {
@@ -70,15 +86,31 @@ impl WindowArgs {
             slope_tol: self.slope_tol,
             min_decades: self.min_decades,
             local_decades: self.local_decades,
+            fit: self.fit_options(),
+            ..Default::default()
         }
     }
 
-    /// The explicit window: given ends, else the paper's 0.08–0.8.
-    pub fn explicit(&self) -> (f64, f64) {
-        (
-            self.qmin.unwrap_or(PAPER_WINDOW.0),
-            self.qmax.unwrap_or(PAPER_WINDOW.1),
-        )
+    /// The explicit window and where it came from ("explicit", "lambda-default" or
+    /// "paper-default"): given ends, else `[1.5 · 2π/λ, 1]` when λ is known, else the paper's
+    /// 0.08–0.8.
+    pub fn explicit(&self) -> crate::Result<((f64, f64), &'static str)> {
+        let (default, source) = match self.lambda {
+            Some(l) => (lambda_window(l)?, "lambda-default"),
+            None => (PAPER_WINDOW, "paper-default"),
+        };
+        let source = if self.qmin.is_some() || self.qmax.is_some() {
+            "explicit"
+        } else {
+            source
+        };
+        Ok((
+            (
+                self.qmin.unwrap_or(default.0),
+                self.qmax.unwrap_or(default.1),
+            ),
+            source,
+        ))
     }
 
     /// Fits `curve` as the options ask.
@@ -86,8 +118,8 @@ impl WindowArgs {
         if self.auto {
             auto_fit(curve, &self.auto_window()).map(|(f, _)| f)
         } else {
-            let (a, b) = self.explicit();
-            fit_power_law(curve, a, b)
+            let ((a, b), _) = self.explicit()?;
+            fit_power_law_with(curve, a, b, &self.fit_options())
         }
     }
 }
