@@ -87,9 +87,22 @@ fn fit_finds_d_f_2_and_refuses_a_short_regime() {
     let d_f = v["d_f"].as_f64().unwrap();
     assert!((d_f - 2.0).abs() < 0.05, "d_f = {d_f}");
     assert!(v["uncertainty"].as_f64().unwrap() < 0.05);
-    assert!(v["decades"].as_f64().unwrap() >= 0.6);
+    assert!(v["decades"].as_f64().unwrap() >= 0.8);
     assert_eq!(v["window_source"], "auto");
-    assert_eq!(v["weighting"], "standard_error");
+    assert_eq!(v["weighting"], "log_bins");
+    // the uncertainty and its parts
+    let parts = [
+        "stderr",
+        "bootstrap_bins",
+        "bootstrap_vectors",
+        "window_err",
+    ];
+    let largest = parts[..3]
+        .iter()
+        .map(|k| v[k].as_f64().unwrap())
+        .fold(0.0, f64::max);
+    let w = v["window_err"].as_f64().unwrap();
+    assert!((v["uncertainty"].as_f64().unwrap() - largest.hypot(w)).abs() < 1e-12);
     let svg = std::fs::read_to_string(&fig).unwrap();
     assert!(svg.contains("fit window") && svg.contains("d_f = "));
     assert!(std::fs::read_to_string(&slopes)
@@ -101,16 +114,49 @@ fn fit_finds_d_f_2_and_refuses_a_short_regime() {
         "fit",
         long.to_str().unwrap(),
         "--qmin",
-        "0.05",
+        "0.1",
         "--qmax",
         "0.5",
         "--json",
     ]))
     .unwrap();
-    assert!((v["d_f"].as_f64().unwrap() - 2.0).abs() < 0.05);
+    // (from q = 0.1 on: q R_g > 5, past the Debye crossover, which equal weights per bin see)
+    assert!(
+        (v["d_f"].as_f64().unwrap() - 2.0).abs() < 0.05,
+        "{}",
+        v["d_f"]
+    );
     assert_eq!(v["window_source"], "explicit");
     let text = ok(&["fit", long.to_str().unwrap()]);
     assert!(text.contains("paper-default"), "{text}");
+    // λ known: the window runs from 1.5 · 2π/λ to 1
+    let v: serde_json::Value = serde_json::from_str(&ok(&[
+        "fit",
+        long.to_str().unwrap(),
+        "--lambda",
+        "200",
+        "--json",
+    ]))
+    .unwrap();
+    assert_eq!(v["window_source"], "lambda-default");
+    assert!(v["q_min"].as_f64().unwrap() >= 1.5 * std::f64::consts::TAU / 200.0);
+    assert!(v["q_max"].as_f64().unwrap() <= 1.0 && v["q_max"].as_f64().unwrap() > 0.85);
+    // every weighting is accepted and named in the result
+    for (arg, name) in [
+        ("points", "points"),
+        ("stderr", "standard_error"),
+        ("counts", "vector_count"),
+    ] {
+        let v: serde_json::Value = serde_json::from_str(&ok(&[
+            "fit",
+            long.to_str().unwrap(),
+            "--weighting",
+            arg,
+            "--json",
+        ]))
+        .unwrap();
+        assert_eq!(v["weighting"], name);
+    }
 
     // the λ = 32-like curve: refused, non-zero exit, the message the issue asks for
     let out = powerjam()
@@ -120,8 +166,8 @@ fn fit_finds_d_f_2_and_refuses_a_short_regime() {
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
-        err.contains("no fractal regime: the constant-slope range spans")
-            && err.contains("less than the 0.60 required"),
+        err.contains("no fractal regime: the search range")
+            && err.contains("less than the 0.80 required"),
         "{err}"
     );
     // bad tables name the file and line
