@@ -9,7 +9,7 @@ use serde::Serialize;
 use crate::app::input::{InputArgs, Loaded};
 use crate::packing::Packing;
 use crate::sq::{
-    dims, human_bytes, parse_bytes, Binning, Method, SqResult, StructureFactor, Weights,
+    dims, human_bytes, parse_bytes, Binning, Method, Normalize, SqResult, StructureFactor, Weights,
 };
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -80,6 +80,10 @@ pub struct Args {
     /// column, the rattlers are computed from the contacts of the frame, as `powerjam rattlers` does).
     #[arg(long)]
     pub exclude_rattlers: bool,
+    /// With --exclude-rattlers: divide |ρ_q|² by the particles used, N_NR (subset, the
+    /// paper's choice: S → 1 at large q) or by all N of the packing (all: S scaled by N_NR/N).
+    #[arg(long, value_enum, default_value = "subset")]
+    pub normalize: Normalize,
     /// Refuse to start when the estimated peak memory exceeds this (e.g. 4G, 512M).
     #[arg(long, default_value = "4G", value_parser = parse_bytes)]
     pub max_memory: u64,
@@ -120,6 +124,7 @@ struct Summary<'a> {
     rattlers_excluded: Option<usize>,
     rattler_column: Option<String>,
     weights: &'static str,
+    normalize: Normalize,
     result: &'a SqResult,
 }
 
@@ -225,7 +230,15 @@ fn run_dim<const D: usize>(
         WeightArg::Unit => Weights::Unit,
         WeightArg::Volume => Weights::Volume,
     };
-    let res = sf.compute(p, &weights)?;
+    let mut res = sf.compute(p, &weights)?;
+    if args.normalize == Normalize::All && p.len() != full.len() {
+        // Σ b² of the whole packing, not only of the particles used
+        let all = match weights.values(full)? {
+            None => full.len() as f64,
+            Some(b) => b.iter().map(|v| v * v).sum(),
+        };
+        res = res.renormalized(all);
+    }
     for w in &res.warnings {
         eprintln!("sq: warning: {w}");
     }
@@ -269,6 +282,7 @@ fn run_dim<const D: usize>(
             used: p.len(),
             rattlers_excluded: rattlers.map(|(_, f)| f.iter().filter(|r| **r).count()),
             rattler_column: rattlers.map(|(n, _)| n.clone()),
+            normalize: args.normalize,
             weights: match args.weights {
                 WeightArg::Unit => "unit",
                 WeightArg::Volume => "volume",

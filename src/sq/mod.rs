@@ -26,6 +26,8 @@
 //! rather than one 3000³ grid. Each radial bin ([`binning`]) is taken from the level covering it
 //! with the most vectors, recorded in [`SqBin::level`].
 
+pub mod normalize;
+pub use normalize::Normalize;
 pub mod binning;
 pub mod direct;
 pub mod fold;
