@@ -88,17 +88,15 @@ fn main() -> anyhow::Result<()> {
     powerjam::output::write_json(&out.join("fit_calibration.json"), &table)?;
     powerjam::output::write_json(&out.join("fit_calibration_realisations.json"), &rows)?;
 
-    // estimated against true d_f: each fixture's realisations spread a little along x
-    let mut chart = Chart::new(
-        &format!("fit calibration: {n} realisations per fixture"),
-        "true d_f",
-        "estimated d_f",
-    );
-    for (k, name) in names.iter().enumerate() {
-        for (est, dx, style) in [
-            ("window", -0.012, Style::Points),
-            ("auto", 0.012, Style::Points),
-        ] {
+    // estimated against true d_f, one chart per estimator; each fixture's realisations are
+    // spread a little along x so that their error bars can be told apart
+    for est in ["window", "auto"] {
+        let mut chart = Chart::new(
+            format!("fit calibration ({est}): {n} realisations per fixture, ±1σ"),
+            "true d_f",
+            "estimated d_f",
+        );
+        for (k, name) in names.iter().enumerate() {
             let fits: Vec<(f64, f64, f64)> = rows
                 .iter()
                 .filter(|r| &r.fixture == name)
@@ -107,7 +105,7 @@ fn main() -> anyhow::Result<()> {
                     let f = if est == "window" { &r.window } else { &r.auto };
                     f.as_ref().map(|f| {
                         (
-                            r.truth + dx + 0.01 * (j as f64 / n as f64 - 0.5),
+                            r.truth + 0.04 * (j as f64 / n as f64 - 0.5),
                             f.d_f,
                             f.uncertainty,
                         )
@@ -119,19 +117,22 @@ fn main() -> anyhow::Result<()> {
             }
             chart.push(
                 Series::new(
-                    format!("{name} ({est})"),
+                    name.clone(),
                     fits.iter().map(|v| v.0).collect(),
                     fits.iter().map(|v| v.1).collect(),
-                    style,
+                    Style::Points,
                 )
                 .with_err(fits.iter().map(|v| v.2).collect())
-                .with_color(2 * k + (est == "auto") as usize),
+                .with_color(k),
             );
         }
+        // the truth line runs to 2.8 so that the legend (top right) leaves the data free
+        chart.push(
+            Series::new("truth", vec![1.0, 2.8], vec![1.0, 2.8], Style::Dashed).with_color(7),
+        );
+        let path = out.join(format!("fit_calibration_{est}.png"));
+        chart.save(&path)?;
+        eprintln!("wrote {}", path.display());
     }
-    let (lo, hi) = (1.0, 2.2);
-    chart.push(Series::new("truth", vec![lo, hi], vec![lo, hi], Style::Dashed).with_color(15));
-    chart.save(&out.join("fit_calibration.png"))?;
-    eprintln!("wrote {}", out.join("fit_calibration.png").display());
     Ok(())
 }

@@ -89,7 +89,7 @@ impl AutoWindow {
 
     fn validate(&self) -> Result<()> {
         let ok = |v: f64| v.is_finite() && v > 0.0;
-        if !(ok(self.q_hi) && self.q_lo.is_none_or(|l| ok(l) && l < self.q_hi)) {
+        if !(ok(self.q_hi) && self.q_lo.map_or(true, |l| ok(l) && l < self.q_hi)) {
             let lo = self.q_lo.map_or_else(
                 || "the smallest q".to_string(),
                 |l| format!("2π/λ = {l:.4}"),

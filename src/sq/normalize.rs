@@ -44,7 +44,6 @@ impl SqResult {
 
 #[cfg(test)]
 mod tests {
-    use super::*;
     use crate::cell::{Cell, Vector};
     use crate::packing::Packing;
     use crate::sq::{StructureFactor, Weights};
