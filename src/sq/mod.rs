@@ -29,6 +29,8 @@
 //! Trajectories: [`frames`] averages S(q) over the frames of a dump or a dump series, with the
 //! spread between frames as the error.
 
+pub mod normalize;
+pub use normalize::Normalize;
 pub mod binning;
 pub mod direct;
 pub mod fold;
