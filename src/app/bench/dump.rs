@@ -1,8 +1,9 @@
 //! `powerjam bench dump`: dump reading throughput and memory.
 //!
-//! Reads every frame of the given dump `--repeat` times on the calling thread (a `.gz` dump
-//! inflates on a second thread) and reports MB/s of uncompressed text (1 MB = 10⁶ bytes), the
-//! bytes held by the largest frame's arrays, and the process's peak resident memory (VmHWM) as
+//! Reads every frame of the given dump `--repeat` times (large frames parse on rayon's threads;
+//! `RAYON_NUM_THREADS=1` keeps them on one; a `.gz` dump inflates on a thread of its own) and
+//! reports MB/s of uncompressed text (1 MB = 10⁶ bytes), the bytes held by the largest frame's
+//! arrays, and the process's peak resident memory (VmHWM) as
 //! a multiple of them. `scripts/bench_dump.sh` generates the dump with LAMMPS and runs the
 //! peers (OVITO, pandas) on the same file.
 

@@ -22,7 +22,9 @@
 pub mod bounds;
 mod frame;
 mod header;
+mod number;
 mod read;
+mod rows;
 mod source;
 mod write;
 
