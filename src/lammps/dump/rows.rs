@@ -507,20 +507,17 @@ mod tests {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
         let mut lines = Vec::new();
         for step in [0, 100] {
-            lines.extend(
-                [
-                    "ITEM: TIMESTEP".to_string(),
-                    format!("{step}"),
-                    "ITEM: NUMBER OF ATOMS".into(),
-                    format!("{rows}"),
-                    "ITEM: BOX BOUNDS pp pp pp".into(),
-                    "0 100".into(),
-                    "0 100".into(),
-                    "0 100".into(),
-                    "ITEM: ATOMS id type x y z c_flag".into(),
-                ]
-                .into_iter(),
-            );
+            lines.extend([
+                "ITEM: TIMESTEP".to_string(),
+                format!("{step}"),
+                "ITEM: NUMBER OF ATOMS".into(),
+                format!("{rows}"),
+                "ITEM: BOX BOUNDS pp pp pp".into(),
+                "0 100".into(),
+                "0 100".into(),
+                "0 100".into(),
+                "ITEM: ATOMS id type x y z c_flag".into(),
+            ]);
             for i in 0..rows {
                 let v: [f64; 3] = std::array::from_fn(|_| rng.random_range(0.0..100.0));
                 // %.16g-like, shortest round trip and %g-like values, mixed
