@@ -23,6 +23,7 @@ pub mod dem;
 pub mod error;
 pub mod fractal;
 pub mod lammps;
+pub mod mechanics;
 pub mod neighbor;
 pub mod output;
 pub mod packing;

@@ -7,6 +7,7 @@ mod dem_common;
 
 use dem_common::*;
 use powerjam::cell::Vector;
+use powerjam::dem::barostat::TiltCap;
 use powerjam::dem::{BarostatKind, Engine, EngineOptions};
 use powerjam::packing::Packing;
 use powerjam::protocol::JamParams;
@@ -110,6 +111,8 @@ fn trajectory<const D: usize>(
 ) -> (f64, f64, f64) {
     let opts = EngineOptions {
         barostat: kind,
+        // the reference is the 2025.7.22 wheel, which caps tilt velocities at max/rate
+        tilt_cap: TiltCap::Wheel2025,
         ..Default::default()
     };
     let mut e = Engine::new(pk, prm, &opts).unwrap();

@@ -52,6 +52,10 @@ pub struct Args {
     pub barostat: Option<BarostatKind>,
     #[command(flatten)]
     pub protocol: ProtocolArgs,
+    /// How the native deform-pressure barostat caps tilt rates: `fixed` (r_max·l, as intended and
+    /// as LAMMPS after PR #5191) or `wheel2025` (r_max, as LAMMPS 2024 … 2025.7.22).
+    #[arg(long, value_enum, default_value_t = crate::dem::barostat::TiltCap::Fixed)]
+    pub deform_pressure_tilt_cap: crate::dem::barostat::TiltCap,
     /// Threads of the native engine (results are bitwise reproducible for a given count).
     #[arg(long, default_value_t = 1)]
     pub threads: usize,
@@ -175,6 +179,7 @@ fn options(args: &Args) -> EngineOptions {
         threads: args.threads,
         unsafe_params: args.unsafe_params,
         overlap_fraction: args.overlap_fraction,
+        tilt_cap: args.deform_pressure_tilt_cap,
         ..Default::default()
     }
 }

@@ -16,8 +16,16 @@
 //! * [`BarostatKind::DeformPressure`] — LAMMPS ≥ 2024 `fix deform/pressure` with
 //!   `normalize/pressure no`, `max/rate r_max` and `fix_modify press` on the virial-only compute:
 //!   `ε = gain·(P_αα − p_a)` capped at `±r_max`, `L ← L (1 + Δt ε)` about the start-of-run
-//!   centre; tilts `t ← t + Δt·v`, `v = l⊥·gain·P_αβ` capped at `±r_max` — the cap applies to the
-//!   tilt *velocity*, not to its strain rate as in the 2021 controller.
+//!   centre; tilts `t ← t + Δt·v`, `v = l⊥·gain·P_αβ`, capped as [`TiltCap`] says.
+//!
+//! **The tilt cap of `fix deform/pressure`.** `max/rate` is meant to bound strain rates: a length
+//! changes by at most `r_max·L` per unit time, a tilt by at most `r_max·l⊥`
+//! ([`TiltCap::Fixed`], the default, and LAMMPS after pull request #5191, merged 2026-09).
+//! LAMMPS 2024 up to the 2025.7.22 release (the newest PyPI wheel) applied the cap to the tilt
+//! velocity itself, `|v| ≤ r_max` ([`TiltCap::Wheel2025`]): for a cell of side L the tilts may then
+//! move L times slower than intended (for the paper's cells, L ≈ 170 … 9,000). Both modes compute
+//! `v` the same way and differ only on steps where a tilt reaches its cap, so runs whose tilt rates
+//! stay below `r_max` (in length units and in strain units) are identical under both.
 //! * [`BarostatKind::None`] — a fixed box (force and trajectory checks).
 //!
 //! A τ below the stability rule of [`crate::protocol`] makes the discrete controller overshoot
@@ -53,6 +61,34 @@ impl BarostatKind {
     }
 }
 
+/// How `max/rate` caps the tilt rates of the deform-pressure barostat.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum TiltCap {
+    /// The intended semantics (LAMMPS after pull request #5191): `|d(tilt)/dt| ≤ r_max·l⊥`.
+    #[default]
+    Fixed,
+    /// LAMMPS 2024 … 2025.7.22 (the PyPI wheel): `|d(tilt)/dt| ≤ r_max`; round-off parity with it.
+    #[value(name = "wheel2025")]
+    #[serde(rename = "wheel2025")]
+    Wheel2025,
+}
+
+impl TiltCap {
+    /// The name on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            TiltCap::Fixed => "fixed",
+            TiltCap::Wheel2025 => "wheel2025",
+        }
+    }
+
+    /// What a checkpoint written before the option existed ran with.
+    fn legacy() -> Self {
+        TiltCap::Wheel2025
+    }
+}
+
 /// Steps of sustained period-2 alternation pinned at the rate cap that count as an oscillation.
 pub const OSCILLATION_STEPS: u32 = 200;
 
@@ -66,6 +102,8 @@ pub struct Barostat<const D: usize> {
     rate_max: f64,
     dt: f64,
     tau: f64,
+    #[serde(default = "TiltCap::legacy")]
+    tilt_cap: TiltCap,
     /// The box when the run started (LAMMPS `lo_start`, `hi_start`, `tilt_start`).
     start: Domain<D>,
     /// Sign of the last length rate per axis, for the oscillation test.
@@ -97,10 +135,22 @@ impl<const D: usize> Barostat<D> {
             rate_max: params.rate_max,
             dt: params.dt,
             tau: params.tau,
+            tilt_cap: TiltCap::Fixed,
             start,
             last_sign: [0; 3],
             alternating: 0,
         }
+    }
+
+    /// The same barostat with tilt cap `cap` (deform-pressure only; the others ignore it).
+    pub fn with_tilt_cap(mut self, cap: TiltCap) -> Self {
+        self.tilt_cap = cap;
+        self
+    }
+
+    /// How this barostat caps tilt rates.
+    pub fn tilt_cap(&self) -> TiltCap {
+        self.tilt_cap
     }
 
     /// The start-of-run box.
@@ -185,8 +235,14 @@ impl<const D: usize> Barostat<D> {
             rates.length[a] = h;
         }
         let mut target = d.tilt;
+        let tilt_cap = self.tilt_cap;
         let tilt = |slot: usize, pk: usize, l: f64| {
-            let h = cap(l * gain * (p(pk) - 0.0));
+            let v = l * gain * (p(pk) - 0.0);
+            let h = match tilt_cap {
+                TiltCap::Wheel2025 => cap(v),
+                TiltCap::Fixed if v.abs() > r * l => r * l * v.signum(),
+                TiltCap::Fixed => v,
+            };
             d.tilt[slot] + dt * h
         };
         if D == 3 {

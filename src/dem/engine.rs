@@ -41,6 +41,9 @@ pub struct EngineOptions {
     pub sort_every: u64,
     /// Ratio of the diameter collections of the neighbor bins.
     pub collection_ratio: f64,
+    /// How the deform-pressure barostat caps tilt rates (see [`crate::dem::barostat::TiltCap`]).
+    #[serde(default)]
+    pub tilt_cap: crate::dem::barostat::TiltCap,
 }
 
 impl Default for EngineOptions {
@@ -52,6 +55,7 @@ impl Default for EngineOptions {
             overlap_fraction: 0.5,
             sort_every: 10,
             collection_ratio: 2.0,
+            tilt_cap: Default::default(),
         }
     }
 }
@@ -326,7 +330,7 @@ impl<const D: usize> Engine<D> {
             image: packing.images.clone().unwrap_or_else(|| vec![[0; D]; n]),
             held: xs,
             held_domain: domain,
-            barostat: Barostat::new(opts.barostat, params, domain),
+            barostat: Barostat::new(opts.barostat, params, domain).with_tilt_cap(opts.tilt_cap),
             domain,
             step: 0,
             virial: [0.0; 6],

@@ -453,3 +453,120 @@ mod tests {
         assert!(s.render().is_err());
     }
 }
+
+// ---------------------------------------------------------------------------------------------
+// Trajectory decks for `powerjam validate`: a fixed number of steps of the engines' force law and
+// integrator, with every compared quantity printed or dumped at full precision.
+
+use crate::dem::BarostatKind;
+
+/// A LAMMPS deck that runs `steps` steps (`run 0` for 0) of the engine's force law and
+/// integrator on `data.in`, with the box control of `barostat`, printing `Step`, the virial
+/// pressure tensor `c_P[1..6]` and the box every `every` steps with %.17g, dumping diameters, positions,
+/// velocities and forces to `out.dump` at the same steps, and writing the final state to
+/// `out.data`. Target: 2021 for `None` and `DeformVariable`, ≥ 2024 for `DeformPressure`.
+#[allow(clippy::too_many_arguments)]
+pub fn trajectory_deck(
+    dim: usize,
+    params: &JamParams,
+    d_min: f64,
+    d_max: f64,
+    barostat: BarostatKind,
+    steps: u64,
+    every: u64,
+) -> String {
+    let f = num;
+    let bounds: Vec<String> = collection_bounds(d_min, d_max)
+        .iter()
+        .map(|&x| f(x))
+        .collect();
+    let mut s = format!(
+        "units lj\natom_style sphere\ndimension {dim}\nboundary p p p\nread_data data.in\n\
+         neighbor {} multi\nneigh_modify delay 0 every 1 check yes collection/interval {} {}\n\
+         comm_modify mode multi vel yes reduce/multi\n\
+         pair_style gran/hooke {} 0.0 {} 0.0 0.0 0{}\npair_coeff * *\ntimestep {}\n\
+         compute P all pressure NULL virial\nfix pv all ave/time 1 1 1 c_P[*]\n",
+        f(params.skin),
+        bounds.len(),
+        bounds.join(" "),
+        f(params.kn),
+        f(params.gamma_n),
+        if params.limit_damping {
+            " limit_damping"
+        } else {
+            ""
+        },
+        f(params.dt)
+    );
+    s += if dim == 2 {
+        "fix 1 all nve/sphere disc\nfix 2 all enforce2d\n"
+    } else {
+        "fix 1 all nve/sphere\n"
+    };
+    let lengths: Vec<(&str, &str, usize)> = [("x", "lx", 1), ("y", "ly", 2), ("z", "lz", 3)]
+        .into_iter()
+        .take(dim)
+        .collect();
+    let tilts: Vec<(&str, &str, usize)> = if dim == 3 {
+        vec![("xy", "ly", 4), ("xz", "lz", 5), ("yz", "lz", 6)]
+    } else {
+        vec![("xy", "ly", 4)]
+    };
+    match barostat {
+        BarostatKind::None => {}
+        BarostatKind::DeformVariable => {
+            s += &format!(
+                "variable pa equal {}\nvariable g equal 1.0/({}*{})\nvariable rmax equal {}\n",
+                f(params.pressure),
+                f(params.tau),
+                f(params.pressure),
+                f(params.rate_max)
+            );
+            let mut args = String::new();
+            let all = lengths.iter().map(|&(n, l, k)| (n, l, k, false));
+            for (name, l, k, tilt) in all.chain(tilts.iter().map(|&(n, l, k)| (n, l, k, true))) {
+                let err = if tilt {
+                    format!("c_P[{k}]*v_g")
+                } else {
+                    format!("(c_P[{k}]-v_pa)*v_g")
+                };
+                let cur = if tilt {
+                    name.to_string()
+                } else {
+                    l.to_string()
+                };
+                s += &format!(
+                    "variable e{name} equal 0.5*(abs({err}+v_rmax)-abs({err}-v_rmax))\n\
+                     variable r{name} equal {l}*v_e{name}\nvariable {name}0 equal $({cur})\n\
+                     variable d{name} equal {cur}-v_{name}0+dt*v_r{name}\n"
+                );
+                args += &format!(" {name} variable v_d{name} v_r{name}");
+            }
+            s += &format!("fix 3 all deform 1{args} remap x flip no\n");
+        }
+        BarostatKind::DeformPressure => {
+            let mut args = String::new();
+            for (a, _, _) in &lengths {
+                args += &format!(" {a} pressure ${{pa}} ${{gain}}");
+            }
+            for (t, _, _) in &tilts {
+                args += &format!(" {t} pressure 0.0 ${{gain}}");
+            }
+            s += &format!(
+                "variable pa index {}\nvariable tau index {}\nvariable gain equal 1.0/(${{tau}}*${{pa}})\n\
+                 fix 3 all deform/pressure 1{args} max/rate {} normalize/pressure no remap x flip no units box\n\
+                 fix_modify 3 press P\n",
+                f(params.pressure),
+                f(params.tau),
+                f(params.rate_max)
+            );
+        }
+    }
+    s += "thermo_style custom step c_P[1] c_P[2] c_P[3] c_P[4] c_P[5] c_P[6] lx ly lz xy xz yz\n\
+          thermo_modify norm no format float %.17g\n";
+    s += &format!(
+        "thermo {every}\ndump d all custom {every} out.dump id diameter x y z vx vy vz fx fy fz\n\
+         dump_modify d format float %.17g sort id\nrun {steps}\nwrite_data out.data nocoeff\n"
+    );
+    s
+}
