@@ -48,7 +48,8 @@ pub struct Args {
     pub protocol: Protocol,
     /// Engines, comma-separated: rust, lammps-2021, lammps-2024, each with optional
     /// `:key=value` overrides (gamma-n, kn, pressure, tilt-cap=fixed|wheel2025, protocol).
-    /// Trajectory mode: exactly two (default: rust and the LAMMPS build of --barostat);
+    /// Trajectory mode: exactly two (default: rust and the LAMMPS build of --barostat, with the
+    /// build's tilt cap);
     /// --jam: two or more (default: rust,lammps-2021), the first compared with each other.
     #[arg(long)]
     pub engines: Option<String>,
@@ -155,13 +156,25 @@ fn run_trajectory(args: &Args, packing: &AnyPacking) -> anyhow::Result<()> {
     let params = args.protocol_args.params(dim);
     let engines = match &args.engines {
         Some(t) => EngineSpec::parse_list(t)?,
-        None => vec![
-            EngineSpec::plain(EngineKind::Rust),
-            EngineSpec::plain(match target_for(args.barostat) {
-                crate::lammps::runner::Target::Lammps2021 => EngineKind::Lammps2021,
-                crate::lammps::runner::Target::Lammps2024 => EngineKind::Lammps2024,
-            }),
-        ],
+        None => {
+            let target = target_for(args.barostat);
+            let mut rust = EngineSpec::plain(EngineKind::Rust);
+            if target == crate::lammps::runner::Target::Lammps2024 {
+                // compare like with like: builds released up to 2025 cap tilt velocities
+                let lmp = crate::lammps::runner::Lammps::find(target)?;
+                let year = crate::lammps::runner::version_year(&lmp.version).unwrap_or(0);
+                if year <= 2025 {
+                    rust = EngineSpec::parse("rust:tilt-cap=wheel2025")?;
+                }
+            }
+            vec![
+                rust,
+                EngineSpec::plain(match target {
+                    crate::lammps::runner::Target::Lammps2021 => EngineKind::Lammps2021,
+                    crate::lammps::runner::Target::Lammps2024 => EngineKind::Lammps2024,
+                }),
+            ]
+        }
     };
     anyhow::ensure!(
         engines.len() == 2,

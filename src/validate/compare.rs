@@ -7,11 +7,14 @@
 //!
 //! **Statistics**: for a scalar X (ρ, ρ_NR, φ_R, Z, Z_NR, mean overlap, d_f), side means
 //! `X̄_A`, `X̄_B` with errors `σ_A`, `σ_B`; the sides *differ* when
-//! `|X̄_A − X̄_B| > k √(σ_A² + σ_B²)` (`k = sigmas`, default 3). The error of a side of M states
-//! is the larger of the ensemble's standard error `std/√M` and the states' own errors
-//! `rms(σ_k)/√M` (the jackknife errors, or the fit uncertainty for d_f): with a handful of states
-//! the sample standard deviation alone is too noisy to trust either way. One state: its own error.
-//! For a curve (S(q), S_NR(q), Z per size class), the bins shared by both sides give
+//! `|X̄_A − X̄_B| > k √(σ_A² + σ_B²)` (`k = sigmas`, default 3). The error of a side of M ≥ 2
+//! states is the ensemble's standard error `std/√M`, estimated with `M − 1` degrees of freedom,
+//! so `k` becomes the Student-t quantile of the same confidence for the summed degrees of freedom
+//! of both sides (two states a side: 3σ becomes about 15σ — few states prove little). A side of
+//! one state has its own error from the data (the jackknife, or the fit uncertainty for d_f),
+//! judged by `k` itself. Curves (S(q), S_NR(q), Z per size class) carry reliable bin errors of
+//! their own, so a side's bin error is the larger of the ensemble's `std/√M` and the states'
+//! `rms(σ_k)/√M`; the bins shared by both sides give
 //! `χ² = Σ (ΔX_b / σ_b)²` over `n` bins, turned into a normal score by Wilson–Hilferty,
 //! `z = ((χ²/n)^{1/3} − 1 + 2/(9n)) / √(2/(9n))`, judged by the same `k`.
 
@@ -171,22 +174,56 @@ fn ensemble_curve(curves: &[&[SqPoint]], per_decade: f64) -> Curve {
     out
 }
 
+/// A side's mean, its standard error and the degrees of freedom of that error: the ensemble's
+/// `std/√M` with `M − 1` (M ≥ 2), or the one state's own error, taken as known (`None`).
+fn scalar_error(values: &[f64], own: &[f64]) -> (f64, f64, Option<usize>) {
+    let m = values.len() as f64;
+    let mean = values.iter().sum::<f64>() / m;
+    if values.len() < 2 {
+        return (mean, own.first().copied().unwrap_or(f64::NAN), None);
+    }
+    let var = values.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (m - 1.0);
+    (mean, (var / m).sqrt(), Some(values.len() - 1))
+}
+
+/// Student-t quantile matching the normal score `z` at `nu` degrees of freedom (Cornish–Fisher
+/// expansion; within a few per cent of the exact quantile for ν ≥ 5, below it for fewer).
+pub fn t_quantile(z: f64, nu: usize) -> f64 {
+    let v = nu as f64;
+    let (z3, z5, z7) = (z.powi(3), z.powi(5), z.powi(7));
+    z + (z3 + z) / (4.0 * v)
+        + (5.0 * z5 + 16.0 * z3 + 3.0 * z) / (96.0 * v * v)
+        + (3.0 * z7 + 19.0 * z5 + 17.0 * z3 - 15.0 * z) / (384.0 * v * v * v)
+}
+
 fn scalar_row(name: &str, a: &[Estimate], b: &[Estimate], sigmas: f64, note: &str) -> QuantityRow {
     let split =
         |v: &[Estimate]| -> (Vec<f64>, Vec<f64>) { v.iter().map(|e| (e.value, e.err)).unzip() };
     let (av, ae) = split(a);
     let (bv, be) = split(b);
-    let (ma, ea) = side_error(&av, &ae);
-    let (mb, eb) = side_error(&bv, &be);
+    let (ma, ea, na) = scalar_error(&av, &ae);
+    let (mb, eb, nb) = scalar_error(&bv, &be);
     let d = mb - ma;
     let spread = (ea * ea + eb * eb).sqrt();
+    // ensemble errors are estimated: judge by the t quantile of their degrees of freedom
+    let dof = na.unwrap_or(0) + nb.unwrap_or(0);
+    let limit = if dof > 0 {
+        t_quantile(sigmas, dof)
+    } else {
+        sigmas
+    };
+    let note = if dof > 0 {
+        format!("{note}; ensemble errors, limit t_{dof} = {limit:.2}")
+    } else {
+        note.to_string()
+    };
     let (score, verdict) = if !(ma.is_finite() && mb.is_finite()) {
         (f64::NAN, Verdict::NotAvailable)
     } else if spread > 0.0 && spread.is_finite() {
         let z = d.abs() / spread;
         (
             z,
-            if z > sigmas {
+            if z > limit {
                 Verdict::Differs
             } else {
                 Verdict::Agree
@@ -207,7 +244,7 @@ fn scalar_row(name: &str, a: &[Estimate], b: &[Estimate], sigmas: f64, note: &st
         spread,
         score,
         verdict,
-        note: note.into(),
+        note,
     }
 }
 
@@ -408,11 +445,26 @@ pub fn compare(
         };
     rows.push(jam_row(
         "force residual",
-        &|s| Some(s.residual.max),
+        &|s| Some(s.residual_nr),
         so.max_residual,
-        "max_i |F_i|/(p_a D_i^(d−1)), worst state; limit in the spread column",
+        "max over non-rattlers of |F_i|/(p_a D_i^(d−1)), worst state; limit in the spread column",
         true,
     ));
+    let all = |s: &Side| s.states.iter().map(|x| x.residual.max).fold(0.0, f64::max);
+    rows.push(QuantityRow {
+        quantity: "force residual (all)".into(),
+        a: all(&a),
+        a_err: f64::NAN,
+        b: all(&b),
+        b_err: f64::NAN,
+        difference: all(&b) - all(&a),
+        spread: f64::NAN,
+        score: f64::NAN,
+        verdict: Verdict::NotAvailable,
+        note: "the same over all particles, rattlers included (information: rattlers touching a \
+               neighbour are unbalanced by definition)"
+            .into(),
+    });
     rows.push(jam_row(
         "KE/N",
         &|s| s.ke_per_particle,
@@ -522,9 +574,11 @@ pub fn compare(
         }
     }
     let spread_estimate = format!(
-        "side A: {} state(s), side B: {} state(s). A side's error is the larger of its ensemble \
-         standard error std/√M (M ≥ 2) and its states' own errors rms(σ)/√M; a state's own error \
-         is the delete-one-block jackknife over {}^{} blocks of the cell for ρ, ρ_NR, φ_R, Z, Z_NR, \
+        "side A: {} state(s), side B: {} state(s). Scalars: a side of M ≥ 2 states has the \
+         ensemble standard error std/√M, judged by the Student-t quantile of the summed M − 1 \
+         degrees of freedom; a side of one state has its own error. Curves: the larger of the \
+         ensemble standard error and the states' own errors rms(σ)/√M. A state's own error is \
+         the delete-one-block jackknife over {}^{} blocks of the cell for ρ, ρ_NR, φ_R, Z, Z_NR, \
          the mean overlap and Z per size class (the finite-size spread of a packing this size, \
          over-estimated where large particles straddle blocks), the standard error of each S(q) \
          bin, and the fit uncertainty of d_f. Differences beyond {k} expected spreads differ; \
@@ -560,6 +614,22 @@ mod tests {
         let n = 40;
         let med = n as f64 * (1.0 - 2.0 / (9.0 * n as f64)).powi(3);
         assert!(chi2_score(med, n).abs() < 1e-12);
+    }
+
+    #[test]
+    fn t_quantiles_of_three_sigma() {
+        // exact 0.99865 quantiles: ν = 10: 3.96, ν = 30: 3.27
+        assert!(
+            (t_quantile(3.0, 10) - 3.96).abs() < 0.05,
+            "{}",
+            t_quantile(3.0, 10)
+        );
+        assert!(
+            (t_quantile(3.0, 30) - 3.27).abs() < 0.02,
+            "{}",
+            t_quantile(3.0, 30)
+        );
+        assert!(t_quantile(3.0, 100_000) - 3.0 < 1e-3);
     }
 
     #[test]

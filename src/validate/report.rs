@@ -314,7 +314,7 @@ pub fn index_md(cmp: &Comparison, command: &str) -> String {
     }
     s += "\nPressure rows: values are ⟨P⟩/p_a, the ± columns the largest |P − target|/p_a of the \
           side, the limit the tolerance. Curve rows: difference = χ², spread = bins.\n\n";
-    s += "## States\n\n| side | file | N | ρ | φ_R | Z_NR | N_c,NR − iso | residual | KE/N | not jammed because |\n|---|---|---|---|---|---|---|---|---|---|\n";
+    s += "## States\n\n| side | file | N | ρ | φ_R | Z_NR | N_c,NR − iso | residual (backbone) | KE/N | not jammed because |\n|---|---|---|---|---|---|---|---|---|---|\n";
     for (name, side) in [("A", a), ("B", b)] {
         for (st, f) in side.states.iter().zip(&side.failures) {
             let _ = writeln!(
@@ -326,7 +326,7 @@ pub fn index_md(cmp: &Comparison, command: &str) -> String {
                 g(st.phi_r.value),
                 g(st.z_nr.value),
                 st.excess_contacts,
-                g(st.residual.max),
+                g(st.residual_nr),
                 st.ke_per_particle.map(g).unwrap_or_else(|| "—".into()),
                 if f.is_empty() {
                     "—".into()

@@ -89,7 +89,11 @@ pub struct State {
     pub pressure: [f64; 6],
     /// Largest `|P_αβ − p_a δ_αβ| / p_a` over the components of the dimension.
     pub pressure_deviation: f64,
+    /// Force residual over all particles.
     pub residual: Residual,
+    /// Largest `|F_i| / (p_a D_i^(d−1))` over the non-rattlers (the jamming test: a rattler is
+    /// not held by the structure, and one still touching a neighbour is unbalanced by definition).
+    pub residual_nr: f64,
     /// `Σ ½ m v² / N` of the file's velocities (`None` without velocities).
     pub ke_per_particle: Option<f64>,
     pub mean_overlap: Estimate,
@@ -120,10 +124,10 @@ impl State {
                 self.pressure_deviation, o.pressure_tolerance
             ));
         }
-        if !(self.residual.max <= o.max_residual) {
+        if !(self.residual_nr <= o.max_residual) {
             out.push(format!(
-                "force residual {:.3e} (limit {:.1e})",
-                self.residual.max, o.max_residual
+                "backbone force residual {:.3e} (limit {:.1e})",
+                self.residual_nr, o.max_residual
             ));
         }
         if let Some(ke) = self.ke_per_particle {
@@ -345,6 +349,14 @@ pub fn measure<const D: usize>(
         d_f,
         d_f_nr,
         d_f_note,
+        residual_nr: {
+            let r = residuals(&sf.forces, &packing.diameters, o.pressure);
+            r.iter()
+                .zip(flags)
+                .filter(|(_, &f)| !f)
+                .map(|(x, _)| *x)
+                .fold(0.0, f64::max)
+        },
         residuals: residuals(&sf.forces, &packing.diameters, o.pressure),
         overlaps: sf.overlaps,
         pair_forces: sf.pair_forces,
