@@ -62,7 +62,10 @@ pub fn write_trajectory(dir: &Path, v: &Validation) -> Result<()> {
     let mut c = Chart::new(
         format!(
             "{} vs {} ({}), N = {}",
-            v.engines[0], v.engines[1], v.barostat, v.particles
+            v.engines[0].split(" (").next().unwrap_or(""),
+            v.engines[1].split(" (").next().unwrap_or(""),
+            v.barostat,
+            v.particles
         ),
         "step",
         "deviation",
