@@ -419,10 +419,7 @@ pub fn compare(
                 }
             };
             let (va, vb) = (pick(&a), pick(&b));
-            let ok = |v: Option<f64>| match v {
-                None => None,
-                Some(x) => Some(if max { x <= limit } else { x >= limit }),
-            };
+            let ok = |v: Option<f64>| v.map(|x| if max { x <= limit } else { x >= limit });
             let verdict = match (ok(va), ok(vb)) {
                 (None, None) => Verdict::NotAvailable,
                 (x, y) if x == Some(false) || y == Some(false) => Verdict::NotJammed,

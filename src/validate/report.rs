@@ -34,12 +34,15 @@ pub fn g(x: f64) -> String {
     }
 }
 
+/// One deviation of a compared step.
+type Measure = fn(&crate::validate::trajectory::StepDeviation) -> f64;
+
 /// Writes the trajectory report into `dir`.
 pub fn write_trajectory(dir: &Path, v: &Validation) -> Result<()> {
     crate::output::write_json(&dir.join("validate.json"), v)?;
     crate::output::write_csv(&dir.join("validate.csv"), &v.series)?;
     let steps: Vec<f64> = v.series.iter().map(|s| s.step as f64).collect();
-    let cols: [(&str, fn(&crate::validate::trajectory::StepDeviation) -> f64); 4] = [
+    let cols: [(&str, Measure); 4] = [
         ("pressure (relative)", |s| s.pressure),
         ("forces (relative)", |s| s.forces),
         ("box (absolute)", |s| s.box_),
