@@ -292,66 +292,17 @@ impl<const D: usize> NeighborList<D> {
     ) -> Result<Self> {
         let n = positions.len();
         assert_eq!(n, diameters.len());
-        if !(settings.skin.is_finite() && settings.skin >= 0.0) {
-            return Err(Error::Param(format!(
-                "neighbor skin {} must be a non-negative number",
-                settings.skin
-            )));
-        }
-        if !(settings.collection_ratio.is_finite() && settings.collection_ratio > 1.0) {
-            return Err(Error::Param(format!(
-                "collection ratio {} must exceed 1 (2–3 is efficient)",
-                settings.collection_ratio
-            )));
-        }
-        if n > u32::MAX as usize - 1 {
-            return Err(Error::Param(format!(
-                "{n} particles exceed the 2^32 neighbor-list limit"
-            )));
-        }
+        check_settings(n, &settings)?;
         let dmin = diameters.iter().cloned().fold(f64::INFINITY, f64::min);
         let dmax = diameters.iter().cloned().fold(0.0, f64::max);
-        let reach = dmax + settings.skin;
-        if n > 0 && reach >= cell.min_image_radius() {
-            return Err(Error::Geometry(format!(
-                "the cell is too small for its largest particle: the largest cut-off D_max + skin = \
-                 {reach:.6} must stay below half the smallest perpendicular cell width ({:.6}); \
-                 replicate the cell or use fewer large particles",
-                cell.min_image_radius()
-            )));
-        }
+        check_cell_fits(cell, n, dmax + settings.skin)?;
         let collections = if n == 0 {
             Collections { upper: vec![1.0] }
         } else {
             Collections::geometric(dmin, dmax, settings.collection_ratio)
         };
         let bcell = cell.size_reduced();
-        // reduced coordinates folded into [0, 1) and the whole cells `w` taken off, so that each
-        // pair's image is known exactly
-        let (s, w): (Vec<Vector<D>>, Vec<[i32; D]>) = positions
-            .par_iter()
-            .map(|r| {
-                let mut s = bcell.to_reduced(r);
-                let mut w = [0i32; D];
-                for a in 0..D {
-                    let mut k = s[a].floor();
-                    s[a] -= k;
-                    if s[a] >= 1.0 {
-                        s[a] = 0.0;
-                        k += 1.0;
-                    }
-                    w[a] = k as i32;
-                }
-                (s, w)
-            })
-            .unzip();
-        let mut basis = [[0i32; D]; D];
-        let m = cell.h_inv() * bcell.h();
-        for (r, row) in basis.iter_mut().enumerate() {
-            for (c, v) in row.iter_mut().enumerate() {
-                *v = m[(r, c)].round() as i32;
-            }
-        }
+        let (s, w) = fold_reduced(&bcell, positions);
         let class: Vec<u8> = diameters.iter().map(|&d| collections.of(d) as u8).collect();
         let widths = bcell.perpendicular_widths();
         let grids: Vec<BinGrid<D>> = (0..collections.len())
@@ -368,93 +319,24 @@ impl<const D: usize> NeighborList<D> {
                 )
             })
             .collect();
-        let h = *bcell.h();
-        let skin = settings.skin;
-
+        let search = Search {
+            s: &s,
+            w: &w,
+            diameters,
+            class: &class,
+            grids: &grids,
+            upper: &collections.upper,
+            widths,
+            h: *bcell.h(),
+            skin: settings.skin,
+        };
         // rows in parallel chunks, then stitched into one compressed array
-        let chunk = 4096;
-        let rows: Vec<(Vec<u32>, Vec<u32>, Vec<u8>, bool)> = (0..n)
+        let chunks: Vec<RowChunk> = (0..n)
             .collect::<Vec<_>>()
-            .par_chunks(chunk)
-            .map(|idx| {
-                let mut counts = Vec::with_capacity(idx.len());
-                let mut list = Vec::new();
-                let mut codes = Vec::new();
-                let mut codes_ok = true;
-                let mut stencil = Stencil::new();
-                for &i in idx {
-                    let before = list.len();
-                    let ci = class[i] as usize;
-                    let si = s[i];
-                    let wi = w[i];
-                    let di = diameters[i];
-                    for (cj, grid) in grids.iter().enumerate().skip(ci) {
-                        let reach = 0.5 * (di + collections.upper[cj]) + skin;
-                        grid.stencil(&si, &widths, reach, &mut stencil);
-                        for &b in stencil.bins() {
-                            let (ids, data) = grid.bin(b);
-                            for (&j, &(sj, dj)) in ids.iter().zip(data) {
-                                let j = j as usize;
-                                if cj == ci && j <= i {
-                                    continue;
-                                }
-                                // both in [0, 1): the nearest image is at most one cell away
-                                let mut ds = sj - si;
-                                let mut k = [0f64; D];
-                                for a in 0..D {
-                                    k[a] = if ds[a] > 0.5 {
-                                        1.0
-                                    } else if ds[a] < -0.5 {
-                                        -1.0
-                                    } else {
-                                        0.0
-                                    };
-                                    ds[a] -= k[a];
-                                }
-                                let dr = h * ds;
-                                let cut = 0.5 * (di + dj) + skin;
-                                if dr.norm_squared() < cut * cut {
-                                    list.push(j as u32);
-                                    // image of j nearest i: r_j + R t, t = w_i − w_j − k
-                                    let mut code = 0i32;
-                                    for a in (0..D).rev() {
-                                        let t = wi[a] - w[j][a] - k[a] as i32;
-                                        if t.abs() > CODE_HALF {
-                                            codes_ok = false;
-                                        }
-                                        code = code * CODE_SPAN + (t + CODE_HALF);
-                                    }
-                                    codes.push(code.clamp(0, 255) as u8);
-                                }
-                            }
-                        }
-                    }
-                    counts.push((list.len() - before) as u32);
-                }
-                (counts, list, codes, codes_ok)
-            })
+            .par_chunks(4096)
+            .map(|idx| search.rows(idx))
             .collect();
-        let total: usize = rows.iter().map(|r| r.1.len()).sum();
-        let mut start = Vec::with_capacity(n + 1);
-        let mut list = Vec::with_capacity(total);
-        let mut codes = Vec::with_capacity(total);
-        let mut codes_ok = true;
-        start.push(0u32);
-        for (counts, l, c, ok) in rows {
-            let mut acc = *start.last().unwrap();
-            for c in counts {
-                acc += c;
-                start.push(acc);
-            }
-            list.extend_from_slice(&l);
-            codes.extend_from_slice(&c);
-            codes_ok &= ok;
-        }
-        if total >= u32::MAX as usize {
-            return Err(Error::Param(format!(
-                "{total} neighbor pairs exceed the 2^32 limit"
-            )));
-        }
+        let (start, list, codes) = stitch(n, chunks)?;
         Ok(NeighborList {
             start,
             list,
@@ -464,8 +346,8 @@ impl<const D: usize> NeighborList<D> {
             ref_positions: positions.to_vec(),
             ref_cell: cell.clone(),
             ref_h_inv: *cell.h_inv(),
-            codes: codes_ok.then_some(codes),
-            basis,
+            codes,
+            basis: integer_basis(cell, &bcell),
         })
     }
 
@@ -571,6 +453,206 @@ impl<const D: usize> NeighborList<D> {
                 cell.minimum_image(&(r - affine)).norm_squared() > limit
             })
     }
+}
+
+/// Refuses a skin or collection ratio that cannot make a list, and counts beyond `u32`.
+fn check_settings(n: usize, settings: &NeighborSettings) -> Result<()> {
+    if !(settings.skin.is_finite() && settings.skin >= 0.0) {
+        return Err(Error::Param(format!(
+            "neighbor skin {} must be a non-negative number",
+            settings.skin
+        )));
+    }
+    if !(settings.collection_ratio.is_finite() && settings.collection_ratio > 1.0) {
+        return Err(Error::Param(format!(
+            "collection ratio {} must exceed 1 (2–3 is efficient)",
+            settings.collection_ratio
+        )));
+    }
+    if n > u32::MAX as usize - 1 {
+        return Err(Error::Param(format!(
+            "{n} particles exceed the 2^32 neighbor-list limit"
+        )));
+    }
+    Ok(())
+}
+
+/// The ±1 stencil finds every partner only while the largest cut-off stays below half the
+/// smallest perpendicular width (beyond it a pair would have two images in range).
+fn check_cell_fits<const D: usize>(cell: &Cell<D>, n: usize, reach: f64) -> Result<()> {
+    if n > 0 && reach >= cell.min_image_radius() {
+        return Err(Error::Geometry(format!(
+            "the cell is too small for its largest particle: the largest cut-off D_max + skin = \
+             {reach:.6} must stay below half the smallest perpendicular cell width ({:.6}); \
+             replicate the cell or use fewer large particles",
+            cell.min_image_radius()
+        )));
+    }
+    Ok(())
+}
+
+/// Reduced coordinates in the size-reduced cell folded into `[0, 1)`, and the whole cells `w`
+/// taken off, so that each pair's image is known exactly.
+fn fold_reduced<const D: usize>(
+    bcell: &Cell<D>,
+    positions: &[Vector<D>],
+) -> (Vec<Vector<D>>, Vec<[i32; D]>) {
+    positions
+        .par_iter()
+        .map(|r| {
+            let mut s = bcell.to_reduced(r);
+            let mut w = [0i32; D];
+            for a in 0..D {
+                let mut k = s[a].floor();
+                s[a] -= k;
+                if s[a] >= 1.0 {
+                    s[a] = 0.0;
+                    k += 1.0;
+                }
+                w[a] = k as i32;
+            }
+            (s, w)
+        })
+        .unzip()
+}
+
+/// The integer matrix `M = H⁻¹ R` from the size-reduced basis `R` to the user's basis `H`.
+fn integer_basis<const D: usize>(cell: &Cell<D>, bcell: &Cell<D>) -> [[i32; D]; D] {
+    let mut basis = [[0i32; D]; D];
+    let m = cell.h_inv() * bcell.h();
+    for (r, row) in basis.iter_mut().enumerate() {
+        for (c, v) in row.iter_mut().enumerate() {
+            *v = m[(r, c)].round() as i32;
+        }
+    }
+    basis
+}
+
+/// The rows of one chunk of particles, before they are stitched into the whole list.
+struct RowChunk {
+    /// Neighbors found for each particle of the chunk, in order.
+    counts: Vec<u32>,
+    list: Vec<u32>,
+    codes: Vec<u8>,
+    /// False when some image fell outside the code range.
+    codes_ok: bool,
+}
+
+/// What the pair search reads: folded reduced positions, whole cells taken off, sizes and
+/// collections, the bin grids and the size-reduced cell.
+struct Search<'a, const D: usize> {
+    s: &'a [Vector<D>],
+    w: &'a [[i32; D]],
+    diameters: &'a [f64],
+    class: &'a [u8],
+    grids: &'a [BinGrid<D>],
+    upper: &'a [f64],
+    widths: Vector<D>,
+    h: Matrix<D>,
+    skin: f64,
+}
+
+impl<const D: usize> Search<'_, D> {
+    /// The neighbors of particles `idx`: each searches its own collection (partners of higher
+    /// index only) and every larger one, so a pair is found once, from its smaller member.
+    fn rows(&self, idx: &[usize]) -> RowChunk {
+        let mut out = RowChunk {
+            counts: Vec::with_capacity(idx.len()),
+            list: Vec::new(),
+            codes: Vec::new(),
+            codes_ok: true,
+        };
+        let mut stencil = Stencil::new();
+        for &i in idx {
+            let before = out.list.len();
+            let ci = self.class[i] as usize;
+            for (cj, grid) in self.grids.iter().enumerate().skip(ci) {
+                let reach = 0.5 * (self.diameters[i] + self.upper[cj]) + self.skin;
+                grid.stencil(&self.s[i], &self.widths, reach, &mut stencil);
+                for &b in stencil.bins() {
+                    self.scan_bin(i, cj == ci, grid.bin(b), &mut out);
+                }
+            }
+            out.counts.push((out.list.len() - before) as u32);
+        }
+        out
+    }
+
+    /// Lists the members of one bin within contact distance plus skin of particle `i`, with
+    /// the image each was found at.
+    #[inline(always)]
+    fn scan_bin(
+        &self,
+        i: usize,
+        same_collection: bool,
+        (ids, data): (&[u32], &[(Vector<D>, f64)]),
+        out: &mut RowChunk,
+    ) {
+        let (si, wi, di) = (self.s[i], self.w[i], self.diameters[i]);
+        for (&j, &(sj, dj)) in ids.iter().zip(data) {
+            let j = j as usize;
+            if same_collection && j <= i {
+                continue;
+            }
+            // both in [0, 1): the nearest image is at most one cell away
+            let mut ds = sj - si;
+            let mut k = [0f64; D];
+            for a in 0..D {
+                k[a] = if ds[a] > 0.5 {
+                    1.0
+                } else if ds[a] < -0.5 {
+                    -1.0
+                } else {
+                    0.0
+                };
+                ds[a] -= k[a];
+            }
+            let dr = self.h * ds;
+            let cut = 0.5 * (di + dj) + self.skin;
+            if dr.norm_squared() < cut * cut {
+                out.list.push(j as u32);
+                // image of j nearest i: r_j + R t, t = w_i − w_j − k
+                let mut code = 0i32;
+                for a in (0..D).rev() {
+                    let t = wi[a] - self.w[j][a] - k[a] as i32;
+                    if t.abs() > CODE_HALF {
+                        out.codes_ok = false;
+                    }
+                    code = code * CODE_SPAN + (t + CODE_HALF);
+                }
+                out.codes.push(code.clamp(0, 255) as u8);
+            }
+        }
+    }
+}
+
+/// The chunks' rows joined into one compressed array: row starts, neighbors, and the image
+/// codes (`None` when some image fell outside the code range).
+type Stitched = (Vec<u32>, Vec<u32>, Option<Vec<u8>>);
+
+fn stitch(n: usize, chunks: Vec<RowChunk>) -> Result<Stitched> {
+    let total: usize = chunks.iter().map(|r| r.list.len()).sum();
+    if total >= u32::MAX as usize {
+        return Err(Error::Param(format!(
+            "{total} neighbor pairs exceed the 2^32 limit"
+        )));
+    }
+    let mut start = Vec::with_capacity(n + 1);
+    let mut list = Vec::with_capacity(total);
+    let mut codes = Vec::with_capacity(total);
+    let mut codes_ok = true;
+    start.push(0u32);
+    for chunk in chunks {
+        let mut acc = *start.last().unwrap();
+        for c in chunk.counts {
+            acc += c;
+            start.push(acc);
+        }
+        list.extend_from_slice(&chunk.list);
+        codes.extend_from_slice(&chunk.codes);
+        codes_ok &= chunk.codes_ok;
+    }
+    Ok((start, list, codes_ok.then_some(codes)))
 }
 
 #[cfg(test)]
