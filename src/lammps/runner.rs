@@ -152,53 +152,58 @@ pub fn version_year(version: &str) -> Option<u32> {
         .find(|&y| (1990..3000).contains(&y))
 }
 
+/// A LAMMPS executable to try, the environment it needs, and its MPI launcher.
+type Candidate = (PathBuf, Vec<(String, String)>, Option<PathBuf>);
+
 impl Lammps {
     /// Finds the build for `target`, or explains how to install it.
     pub fn find(target: Target) -> Result<Lammps> {
-        let (candidates, hint): (Vec<(PathBuf, Vec<(String, String)>, Option<PathBuf>)>, &str) =
-            match target {
-                Target::Lammps2021 => {
-                    let mut c = Vec::new();
-                    if let Some(p) = std::env::var_os("POWERJAM_LMP_2021") {
-                        c.push((PathBuf::from(p), vec![], which("mpirun")));
-                    }
-                    if let Some(p) = which("lmp") {
-                        c.push((p, vec![], which("mpirun")));
-                    }
-                    (c, "install Debian's package (`apt-get install lammps`) or set POWERJAM_LMP_2021")
+        let (candidates, hint): (Vec<Candidate>, &str) = match target {
+            Target::Lammps2021 => {
+                let mut c = Vec::new();
+                if let Some(p) = std::env::var_os("POWERJAM_LMP_2021") {
+                    c.push((PathBuf::from(p), vec![], which("mpirun")));
                 }
-                Target::Lammps2024 => {
-                    let mut c = Vec::new();
-                    if let Some(p) = std::env::var_os("POWERJAM_LMP_2024") {
-                        c.push((PathBuf::from(p), vec![], None));
+                if let Some(p) = which("lmp") {
+                    c.push((p, vec![], which("mpirun")));
+                }
+                (
+                    c,
+                    "install Debian's package (`apt-get install lammps`) or set POWERJAM_LMP_2021",
+                )
+            }
+            Target::Lammps2024 => {
+                let mut c = Vec::new();
+                if let Some(p) = std::env::var_os("POWERJAM_LMP_2024") {
+                    c.push((PathBuf::from(p), vec![], None));
+                }
+                if let Some(venv) = venv_dir() {
+                    if let Some((exe, lib)) = pypi_lmp(&venv) {
+                        let old = std::env::var("LD_LIBRARY_PATH").unwrap_or_default();
+                        let ld = if old.is_empty() {
+                            lib.display().to_string()
+                        } else {
+                            format!("{}:{old}", lib.display())
+                        };
+                        let mpirun = venv.join("bin/mpirun");
+                        c.push((
+                            exe,
+                            vec![("LD_LIBRARY_PATH".into(), ld)],
+                            mpirun.is_file().then_some(mpirun),
+                        ));
                     }
-                    if let Some(venv) = venv_dir() {
-                        if let Some((exe, lib)) = pypi_lmp(&venv) {
-                            let old = std::env::var("LD_LIBRARY_PATH").unwrap_or_default();
-                            let ld = if old.is_empty() {
-                                lib.display().to_string()
-                            } else {
-                                format!("{}:{old}", lib.display())
-                            };
-                            let mpirun = venv.join("bin/mpirun");
-                            c.push((
-                                exe,
-                                vec![("LD_LIBRARY_PATH".into(), ld)],
-                                mpirun.is_file().then_some(mpirun),
-                            ));
-                        }
-                    }
-                    if let Some(p) = which("lmp") {
-                        c.push((p, vec![], which("mpirun")));
-                    }
-                    (
+                }
+                if let Some(p) = which("lmp") {
+                    c.push((p, vec![], which("mpirun")));
+                }
+                (
                     c,
                     "run scripts/test (it installs the PyPI `lammps` and `mpich` wheels into .venv), \
                      or `python3 -m venv .venv && .venv/bin/pip install lammps mpich`, \
                      or set POWERJAM_LMP_2024",
                 )
-                }
-            };
+            }
+        };
         let mut seen = Vec::new();
         for (exe, env, mpirun) in candidates {
             match banner(&exe, &env) {

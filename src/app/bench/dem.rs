@@ -449,7 +449,7 @@ fn dt_chart<const D: usize>(
         .filter(|r| r.deviation.is_finite() && r.deviation > 0.0)
         .collect();
     let mut chart = Chart::new(
-        &format!(
+        format!(
             "{D}d DEM, N = {}: deviation from Δt_ref = {:.1e} at t = {}, wall time of t = {}",
             pk.len(),
             dt_ref,

@@ -453,13 +453,8 @@ impl Frame {
         }
         match self.coordinates() {
             Ok(c) if !c.has_z => 2,
-            Ok(c) if c.positions.is_empty() => {
-                if b.lo[2] == -0.5 && b.hi[2] == 0.5 {
-                    2
-                } else {
-                    3
-                }
-            }
+            Ok(c) if c.positions.is_empty() && b.lo[2] == -0.5 && b.hi[2] == 0.5 => 2,
+            Ok(c) if c.positions.is_empty() => 3,
             Ok(c) if c.positions.iter().all(|p| p[2] == 0.0) => 2,
             _ => 3,
         }

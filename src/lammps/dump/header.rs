@@ -46,8 +46,11 @@ pub(crate) fn words(i: &[u8]) -> IResult<&[u8], Vec<&[u8]>> {
     .parse(i)
 }
 
+/// An `ITEM:` line's kind and its words, or the text of an unknown item.
+pub(crate) type ItemLine<'a> = std::result::Result<(Item, Vec<&'a [u8]>), String>;
+
 /// `ITEM: <name>[ words…]`; `Err(text)` for an `ITEM:` line of another kind.
-pub(crate) fn item(line: &[u8]) -> Option<std::result::Result<(Item, Vec<&[u8]>), String>> {
+pub(crate) fn item(line: &[u8]) -> Option<ItemLine<'_>> {
     let body = match (tag::<_, _, nom::error::Error<&[u8]>>("ITEM:"), space0).parse(line) {
         Ok((rest, _)) => rest,
         Err(_) => return None,

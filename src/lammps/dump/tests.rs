@@ -122,7 +122,7 @@ fn general_triclinic_rotates_points_and_vectors() {
     for k in 0..3 {
         assert!((x[k] - fromscaled[k]).abs() < 1e-12, "{x:?} {fromscaled:?}");
     }
-    let la = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]) as f64;
+    let la = a[0] * a[0] + a[1] * a[1] + a[2] * a[2];
     assert!((f.float("vx").unwrap()[0] - la.sqrt()).abs() < 1e-12);
     assert!(f.float("vy").unwrap()[0].abs() < 1e-12);
     assert!(f.float("vz").unwrap()[0].abs() < 1e-12);
@@ -191,10 +191,7 @@ fn every_malformation_names_file_line_and_expectation() {
         (ORTHO.replace("0 10\n0 10\n0 10", "0 10\n0 1e999\n0 10"), "finite"),
         (ORTHO.replace("id type x y z diameter c_nc", "id type x y z x c_nc"), "column x appears twice"),
         (ORTHO.replace("3 1 1 2 3 1.5 4", "3.5 1 1 2 3 1.5 4"), "t.dump:10: column id: expected an integer, found \"3.5\""),
-    ]
-    .into_iter()
-    .map(|(a, b)| (a, b))
-    .collect();
+    ];
     for (text, want) in cases {
         let e = err(&text);
         assert!(e.contains(want), "expected {want:?} in\n{e}");

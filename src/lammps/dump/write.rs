@@ -148,7 +148,8 @@ pub fn write_dump<const D: usize>(
 
 enum Sink {
     Plain(BufWriter<fs::File>),
-    Gz(GzEncoder<BufWriter<fs::File>>),
+    // boxed: the encoder's state is eight times the plain writer's
+    Gz(Box<GzEncoder<BufWriter<fs::File>>>),
 }
 
 /// A multi-frame dump written to a temporary file beside `path` and renamed over it by
@@ -183,7 +184,7 @@ impl DumpWriter {
         let (file, tmp) = tmp.into_parts();
         let bw = BufWriter::with_capacity(1 << 20, file);
         let sink = if name.ends_with(".gz") {
-            Sink::Gz(GzEncoder::new(bw, flate2::Compression::new(6)))
+            Sink::Gz(Box::new(GzEncoder::new(bw, flate2::Compression::new(6))))
         } else {
             Sink::Plain(bw)
         };
