@@ -91,12 +91,13 @@ fn convert_between_dump_and_data_keeps_the_packing() {
     let src = dir.path().join("in.data");
     data::write_data(&src, &p, "cli").unwrap();
     let d = dir.path().join("out.dump.gz");
-    let (ok, _, err) = pj(&["convert", src.to_str().unwrap(), d.to_str().unwrap()]);
+    let (ok, _, err) = pj(&["convert", src.to_str().unwrap(), "-o", d.to_str().unwrap()]);
     assert!(ok, "{err}");
     let back = dir.path().join("back.data");
     let (ok, _, err) = pj(&[
         "convert",
         d.to_str().unwrap(),
+        "-o",
         back.to_str().unwrap(),
         "--frame",
         "-1",
@@ -116,7 +117,12 @@ fn convert_between_dump_and_data_keeps_the_packing() {
     let bad = dir.path().join("bad.dump");
     std::fs::write(&bad, "ITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n2\nITEM: BOX BOUNDS pp pp pp\n0 1\n0 1\n0 1\nITEM: ATOMS id type x y z diameter\n1 1 0.5 0.5 0.5 1\n").unwrap();
     let out = dir.path().join("never.data");
-    let (ok, _, err) = pj(&["convert", bad.to_str().unwrap(), out.to_str().unwrap()]);
+    let (ok, _, err) = pj(&[
+        "convert",
+        bad.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
     assert!(!ok);
     assert!(
         err.contains("bad.dump:11:") && err.contains("truncated"),
@@ -126,7 +132,32 @@ fn convert_between_dump_and_data_keeps_the_packing() {
     let (ok, _, err) = pj(&[
         "convert",
         src.to_str().unwrap(),
+        "-o",
         dir.path().join("x.weird").to_str().unwrap(),
     ]);
     assert!(!ok && err.contains("--to data or --to dump"), "{err}");
+    // the positional output still works, with a deprecation note, and gives the same file
+    let old = dir.path().join("old.data");
+    let (ok, _, err) = pj(&["convert", d.to_str().unwrap(), old.to_str().unwrap()]);
+    assert!(
+        ok && err.contains("deprecated") && err.contains("-o"),
+        "{err}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(&old)
+            .unwrap()
+            .replace("old.data", ""),
+        std::fs::read_to_string(&back)
+            .unwrap()
+            .replace("back.data", "")
+    );
+    // both forms at once are refused
+    let (ok, _, _) = pj(&[
+        "convert",
+        d.to_str().unwrap(),
+        old.to_str().unwrap(),
+        "-o",
+        back.to_str().unwrap(),
+    ]);
+    assert!(!ok);
 }

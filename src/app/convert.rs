@@ -1,4 +1,4 @@
-//! `powerjam convert IN OUT`: one frame of a dump to a data file, a data file to a dump, or a
+//! `powerjam convert IN -o OUT`: one frame of a dump to a data file, a data file to a dump, or a
 //! dump frame to another dump (e.g. to gzip it). Outputs are written atomically.
 
 use std::path::{Path, PathBuf};
@@ -22,7 +22,12 @@ pub struct Args {
     #[command(flatten)]
     pub input: InputArgs,
     /// Output file.
-    pub output: PathBuf,
+    #[arg(short, long, value_name = "OUT")]
+    pub output: Option<PathBuf>,
+    /// Output file as a second positional argument: deprecated, use `-o OUT` like every other
+    /// subcommand.
+    #[arg(value_name = "LEGACY_OUT", hide = true, conflicts_with = "output")]
+    pub legacy_output: Option<PathBuf>,
     /// Output format (default: from the name — `*.data`, `data.*` → data; `*.dump`,
     /// `*.lammpstrj`, `*.gz`, `dump.*` → dump).
     #[arg(long, value_enum)]
@@ -48,12 +53,29 @@ fn guess(out: &Path) -> Option<To> {
     }
 }
 
+/// The output path: `-o OUT`, or the deprecated positional form with a note.
+fn output_path(args: &Args) -> anyhow::Result<PathBuf> {
+    match (&args.output, &args.legacy_output) {
+        (Some(o), _) => Ok(o.clone()),
+        (None, Some(o)) => {
+            eprintln!(
+                "note: `convert IN OUT` is deprecated; write `convert IN -o {}` as every other \
+                 subcommand takes its output",
+                o.display()
+            );
+            Ok(o.clone())
+        }
+        (None, None) => anyhow::bail!("convert needs an output file: -o OUT"),
+    }
+}
+
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let to = match args.to.or_else(|| guess(&args.output)) {
+    let output = output_path(&args)?;
+    let to = match args.to.or_else(|| guess(&output)) {
         Some(t) => t,
         None => anyhow::bail!(
             "cannot tell the format of {} from its name; add --to data or --to dump",
-            args.output.display()
+            output.display()
         ),
     };
     let loaded = args.input.load()?;
@@ -71,7 +93,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                         .join(" ")
                 );
             }
-            with_packing!(&loaded.packing, p => data::write_data(&args.output, p, &args.title))?;
+            with_packing!(&loaded.packing, p => data::write_data(&output, p, &args.title))?;
         }
         To::Dump => {
             let extra: Vec<(&str, &[f64])> = loaded
@@ -79,13 +101,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 .iter()
                 .map(|(n, v)| (n.as_str(), v.as_slice()))
                 .collect();
-            with_packing!(&loaded.packing, p => dump::write_dump(&args.output, p, timestep, &extra))?;
+            with_packing!(&loaded.packing, p => dump::write_dump(&output, p, timestep, &extra))?;
         }
     }
     let n = with_packing!(&loaded.packing, p => p.len());
     eprintln!(
         "wrote {} ({} atoms, {}d, {})",
-        args.output.display(),
+        output.display(),
         n,
         loaded.packing.dim(),
         match to {
