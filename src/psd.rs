@@ -12,7 +12,9 @@
 //! fills each stratum by inverse CDF: the result is distributed exactly as an i.i.d. sample
 //! conditioned on the guarantee.
 
+use rand::seq::SliceRandom;
 use rand::Rng;
+use rand_distr::{Binomial, Distribution};
 use serde::Serialize;
 
 use crate::error::{Error, Result};
@@ -190,15 +192,15 @@ impl PowerLaw {
         let p = self.p_big();
         // Number of large particles: Binomial(n, p) conditioned on ≥ n_big, by rejection. When
         // the condition is improbable (forced small N) the conditional law sits at n_big.
-        let mut k_big = None;
-        for _ in 0..200 {
-            let k = (0..n).filter(|_| rng.random::<f64>() < p).count();
-            if k >= n_big {
-                k_big = Some(k);
-                break;
-            }
-        }
-        let k_big = k_big.unwrap_or(n_big);
+        let law = Binomial::new(n as u64, p).map_err(|e| {
+            Error::Param(format!(
+                "large-particle fraction {p}: {e} (expected 0 ≤ p ≤ 1)"
+            ))
+        })?;
+        let k_big = (0..200)
+            .map(|_| law.sample(rng) as usize)
+            .find(|&k| k >= n_big)
+            .unwrap_or(n_big);
         let u_cut = self.cdf(BIG_FRACTION * self.lambda);
         let mut d = Vec::with_capacity(n);
         for i in 0..n {
@@ -217,16 +219,9 @@ impl PowerLaw {
                 *x = (BIG_FRACTION * self.lambda).next_up_f64();
             }
         }
-        shuffle(&mut d, rng);
+        // so the large particles are not all at the front of the file
+        d.shuffle(rng);
         Ok(d)
-    }
-}
-
-/// Fisher–Yates, so the large particles are not all at the front of the file.
-fn shuffle<R: Rng, T>(v: &mut [T], rng: &mut R) {
-    for i in (1..v.len()).rev() {
-        let j = rng.random_range(0..=i);
-        v.swap(i, j);
     }
 }
 

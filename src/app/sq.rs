@@ -80,8 +80,9 @@ pub struct Args {
     /// column, the rattlers are computed from the contacts of the frame, as `powerjam rattlers` does).
     #[arg(long)]
     pub exclude_rattlers: bool,
-    /// Refuse to start when the estimated peak memory exceeds this (e.g. 4G, 512M).
-    #[arg(long, default_value = "4G", value_parser = parse_bytes)]
+    /// Refuse to start when the estimated peak memory exceeds this (e.g. 4GiB, 512MiB; K, M, G
+    /// without `i` are decimal).
+    #[arg(long, default_value = "4GiB", value_parser = parse_bytes)]
     pub max_memory: u64,
 }
 

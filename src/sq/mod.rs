@@ -921,40 +921,19 @@ pub fn dims(m: &[usize]) -> String {
 
 /// Bytes in binary units (KiB, MiB, GiB).
 pub fn human_bytes(b: u64) -> String {
-    let b = b as f64;
-    if b >= 1024f64.powi(3) {
-        format!("{:.2} GiB", b / 1024f64.powi(3))
-    } else if b >= 1024f64.powi(2) {
-        format!("{:.1} MiB", b / 1024f64.powi(2))
-    } else {
-        format!("{:.0} KiB", b / 1024.0)
-    }
+    bytesize::ByteSize::b(b).display().iec().to_string()
 }
 
-/// Parses a memory size: bytes, or a number with K, M, G, T (binary units; an optional
-/// `iB`/`B` suffix is accepted).
+/// Parses a memory size: bytes, or a number with a unit as the `bytesize` crate reads them —
+/// binary `KiB MiB GiB TiB` (also `Ki`, `Gi` …) and decimal `K KB M MB G GB T TB`.
 pub fn parse_bytes(text: &str) -> std::result::Result<u64, String> {
-    let t = text.trim();
-    let lower = t.to_ascii_lowercase();
-    let stripped = lower
-        .strip_suffix("ib")
-        .or_else(|| lower.strip_suffix('b'))
-        .unwrap_or(&lower);
-    let (num, mult) = match stripped.chars().last() {
-        Some('k') => (&stripped[..stripped.len() - 1], 1u64 << 10),
-        Some('m') => (&stripped[..stripped.len() - 1], 1 << 20),
-        Some('g') => (&stripped[..stripped.len() - 1], 1 << 30),
-        Some('t') => (&stripped[..stripped.len() - 1], 1 << 40),
-        _ => (stripped, 1),
-    };
-    let v: f64 = num
-        .trim()
-        .parse()
-        .map_err(|_| format!("'{text}' is not a memory size (e.g. 4G, 512M, 1073741824)"))?;
-    if !(v.is_finite() && v > 0.0) {
+    let v: bytesize::ByteSize = text.trim().parse().map_err(|e| {
+        format!("'{text}' is not a memory size (e.g. 4GiB, 512MiB, 1073741824): {e}")
+    })?;
+    if v.as_u64() == 0 {
         return Err(format!("'{text}': a memory size must be positive"));
     }
-    Ok((v * mult as f64) as u64)
+    Ok(v.as_u64())
 }
 
 #[cfg(test)]
@@ -976,10 +955,14 @@ mod tests {
 
     #[test]
     fn memory_sizes_parse() {
-        assert_eq!(parse_bytes("4G").unwrap(), 4 << 30);
+        assert_eq!(parse_bytes("4GiB").unwrap(), 4 << 30);
+        assert_eq!(parse_bytes("4Gi").unwrap(), 4 << 30);
+        assert_eq!(parse_bytes("4G").unwrap(), 4_000_000_000);
         assert_eq!(parse_bytes("512MiB").unwrap(), 512 << 20);
         assert_eq!(parse_bytes("1000").unwrap(), 1000);
-        assert_eq!(parse_bytes("1.5k").unwrap(), 1536);
+        assert_eq!(parse_bytes("1.5KiB").unwrap(), 1536);
+        assert!(parse_bytes("0").is_err());
+        assert_eq!(human_bytes(3 << 30), "3.0 GiB");
         assert!(parse_bytes("lots").is_err());
         assert!(parse_bytes("-1G").is_err());
     }
