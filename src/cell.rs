@@ -47,6 +47,25 @@ pub fn tilt_name(row: usize, col: usize) -> &'static str {
 
 const AXES: [&str; 3] = ["x", "y", "z"];
 
+/// A cell as LAMMPS files write it, always in three dimensions: the origin `lo`,
+/// `hi = lo + (lx, ly, lz)` and the tilts `xy xz yz`. A 2d cell is the slab `zlo zhi = −0.5 0.5`
+/// with zero z tilts, as LAMMPS requires for `dimension 2`. Data files and dumps convert their
+/// boxes through this one type ([`Cell::from_lammps`], [`Cell::to_lammps`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LammpsBounds {
+    pub lo: [f64; 3],
+    pub hi: [f64; 3],
+    /// `xy xz yz`.
+    pub tilt: [f64; 3],
+}
+
+impl LammpsBounds {
+    /// `lx ly lz`.
+    pub fn lengths(&self) -> [f64; 3] {
+        std::array::from_fn(|a| self.hi[a] - self.lo[a])
+    }
+}
+
 impl<const D: usize> Cell<D> {
     /// A cell from its origin and upper-triangular `H`. Fails when `H` is not upper triangular,
     /// has a non-positive or non-finite diagonal, or any entry is not finite.
@@ -260,6 +279,39 @@ impl<const D: usize> Cell<D> {
     pub fn wave_vector(&self, n: &[i64; D]) -> Vector<D> {
         let nv = Vector::<D>::from_fn(|a, _| n[a] as f64);
         self.reciprocal() * nv
+    }
+
+    /// The `D`-dimensional cell of LAMMPS bounds: 2d takes `x, y` and the tilt `xy`, and refuses
+    /// z tilts (a 2d box has none).
+    pub fn from_lammps(b: &LammpsBounds) -> Result<Self> {
+        let len = b.lengths();
+        let tilts: &[f64] = if D == 2 {
+            if b.tilt[1] != 0.0 || b.tilt[2] != 0.0 {
+                return Err(Error::Geometry(format!(
+                    "a 2d box cannot have xz or yz tilts (xz = {}, yz = {})",
+                    b.tilt[1], b.tilt[2]
+                )));
+            }
+            &b.tilt[..1]
+        } else {
+            &b.tilt
+        };
+        Self::new(
+            Vector::<D>::from_fn(|a, _| b.lo[a]),
+            Vector::<D>::from_fn(|a, _| len[a]),
+            tilts,
+        )
+    }
+
+    /// The bounds LAMMPS writes for this cell (2d: z from −0.5 to 0.5, zero z tilts).
+    pub fn to_lammps(&self) -> LammpsBounds {
+        let hi = self.hi();
+        let tilt = |i: usize, j: usize| if j < D { self.tilt(i, j) } else { 0.0 };
+        LammpsBounds {
+            lo: std::array::from_fn(|a| if a < D { self.lo[a] } else { -0.5 }),
+            hi: std::array::from_fn(|a| if a < D { hi[a] } else { 0.5 }),
+            tilt: [tilt(0, 1), tilt(0, 2), tilt(1, 2)],
+        }
     }
 
     /// Same cell with a new matrix, same origin.
@@ -516,5 +568,29 @@ mod tests {
         let mut h = Matrix::<3>::identity();
         h[(2, 0)] = 0.1;
         assert!(Cell::<3>::from_h(Vector3::zeros(), h).is_err());
+    }
+
+    #[test]
+    fn lammps_bounds_round_trip_and_2d_refuses_z_tilts() {
+        let c3 = Cell::<3>::new(
+            Vector::<3>::new(-1.0, 0.5, 2.0),
+            Vector::<3>::new(4.0, 3.0, 5.0),
+            &[0.7, -0.4, 0.3],
+        )
+        .unwrap();
+        let b = c3.to_lammps();
+        assert_eq!(b.tilt, [0.7, -0.4, 0.3]);
+        assert_eq!(Cell::<3>::from_lammps(&b).unwrap(), c3);
+        let c2 = Cell::<2>::new(
+            Vector::<2>::new(1.0, -2.0),
+            Vector::<2>::new(6.0, 7.0),
+            &[1.5],
+        )
+        .unwrap();
+        let b2 = c2.to_lammps();
+        assert_eq!((b2.lo[2], b2.hi[2], b2.tilt), (-0.5, 0.5, [1.5, 0.0, 0.0]));
+        assert_eq!(Cell::<2>::from_lammps(&b2).unwrap(), c2);
+        let e = Cell::<2>::from_lammps(&b).unwrap_err().to_string();
+        assert!(e.contains("a 2d box cannot have xz or yz tilts"), "{e}");
     }
 }

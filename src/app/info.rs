@@ -4,8 +4,9 @@
 
 use serde::Serialize;
 
-use crate::app::input::{is_dump, InputArgs};
+use crate::app::input::InputArgs;
 use crate::lammps::dump::{self, DumpBox, DumpReader, Frame};
+use crate::lammps::particles::is_dump;
 use crate::with_packing;
 
 /// Arguments of `powerjam info`.
@@ -112,7 +113,8 @@ struct DataInfo {
     box_: BoxInfo,
     velocities: bool,
     image_flags: bool,
-    packing_fraction: f64,
+    /// Packing fraction ρ.
+    rho: f64,
     diameter_min: f64,
     diameter_max: f64,
 }
@@ -205,7 +207,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 q.types.iter().copied().max().unwrap_or(0),
                 q.velocities.is_some(),
                 q.images.is_some(),
-                q.packing_fraction(),
+                q.rho(),
                 q.diameters.iter().copied().fold(f64::INFINITY, f64::min),
                 q.diameters.iter().copied().fold(0.0, f64::max),
             )
@@ -219,7 +221,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             box_: BoxInfo::new(&bx, dimension),
             velocities: vel,
             image_flags: img,
-            packing_fraction: phi,
+            rho: phi,
             diameter_min: dmin,
             diameter_max: dmax,
         };
@@ -236,7 +238,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             if img { "yes" } else { "no" }
         );
         println!(
-            "diameters {} … {}, packing fraction {:.6}",
+            "diameters {} … {}, packing fraction ρ = {:.6}",
             crate::output::fmt_f64(dmin),
             crate::output::fmt_f64(dmax),
             phi
@@ -251,22 +253,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         path.display()
     );
     let n = headers.len();
-    let k = match args.input.frame {
-        None => n - 1,
-        Some(k) if k >= 0 && (k as usize) < n => k as usize,
-        Some(k) if k < 0 && (-k) as usize <= n => (n as i64 + k) as usize,
-        Some(k) => anyhow::bail!("--frame {k}: {} has {n} frames", path.display()),
-    };
-    let mut r = DumpReader::open(path)?;
+    let k = dump::resolve_frame(path, args.input.frame.unwrap_or(-1), n)?;
+    let r = DumpReader::open(path)?;
     let gzip = r.is_gzip_set()?;
     let files = r.file_count();
-    for _ in 0..k {
-        r.skip_frame()?;
-    }
-    let mut f = r
-        .next_frame()?
-        .ok_or_else(|| anyhow::anyhow!("{}: frame {k} vanished", path.display()))?;
-    f.index = k;
+    let f = dump::read_frame(path, Some(k))?;
     let info = DumpInfo {
         file: path.display().to_string(),
         format: "dump",

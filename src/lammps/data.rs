@@ -23,36 +23,35 @@
 //! ```
 //!
 //! A 2d file is a 3d file with `zlo zhi = −0.5 0.5`, zero `xz yz` and every `z = 0`: that is
-//! what LAMMPS requires for `dimension 2`, and it is how the reader recognises 2d (unless told).
+//! what LAMMPS requires for `dimension 2`. The reader recognises 2d (unless told) by the rule it
+//! shares with dumps ([`crate::lammps::atoms::detect_dimension`]), and converts the box through
+//! [`crate::cell::LammpsBounds`].
 //! The tilt line is always written, even for an orthogonal box, so that `fix deform` may tilt it.
 
+use std::collections::HashMap;
 use std::fs;
 use std::io::Write;
 use std::path::Path;
 
-use crate::cell::{Cell, Vector};
+use crate::cell::LammpsBounds;
 use crate::error::{Error, Result};
+use crate::lammps::atoms::{self, Atoms3, AtomsError};
+use crate::lammps::general::GeneralBox;
 use crate::output::{push_f64, write_atomic};
 use crate::packing::{AnyPacking, Packing};
 
-/// What a data file holds before it is given a dimension.
+/// What a data file holds before it is given a dimension: its box as LAMMPS bounds, and the
+/// atoms with the line each came from.
 #[derive(Clone, Debug)]
 struct RawData {
-    lo: [f64; 3],
-    hi: [f64; 3],
-    tilt: [f64; 3],
-    atom_types: usize,
-    ids: Vec<u64>,
-    types: Vec<u32>,
-    diameters: Vec<f64>,
-    densities: Vec<f64>,
-    positions: Vec<[f64; 3]>,
-    images: Option<Vec<[i32; 3]>>,
-    velocities: Option<Vec<[f64; 3]>>,
+    bounds: LammpsBounds,
+    atoms: Atoms3,
+    /// Line of each atom's row in the Atoms section.
+    lines: Vec<u64>,
 }
 
-/// Reads a data file. `dim` forces 2 or 3; `None` recognises 2d from the z extent ±0.5, zero
-/// z tilts and all z = 0.
+/// Reads a data file. `dim` forces 2 or 3; `None` detects it by the rule shared with dumps
+/// ([`atoms::detect_dimension`]: z bounds ±0.5 or every z = 0, and no z tilts).
 pub fn read_data(path: &Path, dim: Option<usize>) -> Result<AnyPacking> {
     let text = read_text(path)?;
     parse_data(path, &text, dim)
@@ -83,131 +82,45 @@ pub fn read_data_dim<const D: usize>(path: &Path) -> Result<Packing<D>> {
 /// Parses data-file text (`path` only names the source in errors).
 pub fn parse_data(path: &Path, text: &str, dim: Option<usize>) -> Result<AnyPacking> {
     let raw = parse_raw(path, text)?;
-    let dim = match dim {
-        Some(d @ (2 | 3)) => d,
-        Some(d) => {
-            return Err(Error::Param(format!(
-                "--dim {d}: only 2 and 3 are supported"
-            )))
-        }
-        None => detect_dim(&raw),
-    };
+    let dim = atoms::choose_dimension(dim, || atoms::detect_dimension(&raw.bounds, &raw.atoms))?;
     Ok(match dim {
         2 => AnyPacking::Two(into_packing::<2>(path, raw)?),
         _ => AnyPacking::Three(into_packing::<3>(path, raw)?),
     })
 }
 
-fn detect_dim(raw: &RawData) -> usize {
-    let flat_z = raw.lo[2] == -0.5 && raw.hi[2] == 0.5 && raw.tilt[1] == 0.0 && raw.tilt[2] == 0.0;
-    if flat_z && raw.positions.iter().all(|p| p[2] == 0.0) {
-        2
-    } else {
-        3
-    }
-}
-
 fn into_packing<const D: usize>(path: &Path, raw: RawData) -> Result<Packing<D>> {
-    let geo = |e: Error| Error::parse(path, 0, format!("box: {e}"));
-    if D == 2 {
-        if raw.tilt[1] != 0.0 || raw.tilt[2] != 0.0 {
-            return Err(Error::parse(path, 0, "a 2d box cannot have xz or yz tilts"));
-        }
-        if let Some(i) = raw.positions.iter().position(|p| p[2] != 0.0) {
-            return Err(Error::parse(
-                path,
-                0,
-                format!(
-                    "atom id {} has z = {} in a 2d system; 2d atoms must have z = 0",
-                    raw.ids[i], raw.positions[i][2]
-                ),
-            ));
-        }
-    }
-    let lo = Vector::<D>::from_fn(|a, _| raw.lo[a]);
-    let len = Vector::<D>::from_fn(|a, _| raw.hi[a] - raw.lo[a]);
-    let tilts: Vec<f64> = if D == 2 {
-        vec![raw.tilt[0]]
-    } else {
-        raw.tilt.to_vec()
-    };
-    let cell = Cell::<D>::new(lo, len, &tilts).map_err(geo)?;
-    let positions: Vec<Vector<D>> = raw
-        .positions
-        .iter()
-        .map(|p| Vector::<D>::from_fn(|a, _| p[a]))
-        .collect();
-    let velocities = raw.velocities.map(|v| {
-        v.iter()
-            .map(|p| Vector::<D>::from_fn(|a, _| p[a]))
-            .collect()
-    });
-    let images: Option<Vec<[i32; D]>> = raw.images.map(|v| {
-        v.iter()
-            .map(|im| {
-                let mut o = [0i32; D];
-                o.copy_from_slice(&im[..D]);
-                o
-            })
-            .collect()
-    });
-    let _ = raw.atom_types;
-    check_reach(&cell, &positions, images.as_deref(), &raw.ids)
-        .map_err(|m| Error::parse(path, 0, m))?;
-    let p = Packing {
-        cell,
-        ids: raw.ids,
-        types: raw.types,
-        diameters: raw.diameters,
-        densities: raw.densities,
-        positions,
-        velocities,
-        images,
-    };
-    p.validate()
-        .map_err(|e| Error::parse(path, 0, e.to_string()))?;
-    Ok(p)
-}
-
-/// Refuses positions so far outside the cell (or image flags so large) that wrapping them
-/// would overflow LAMMPS's integer image flags: such a file cannot be written back.
-pub(crate) fn check_reach<const D: usize>(
-    cell: &Cell<D>,
-    positions: &[Vector<D>],
-    images: Option<&[[i32; D]]>,
-    ids: &[u64],
-) -> std::result::Result<(), String> {
-    const REACH: f64 = (1u64 << 30) as f64;
-    for (i, r) in positions.iter().enumerate() {
-        let s = cell.to_reduced(r);
-        let im = images.map_or([0; D], |v| v[i]);
-        for a in 0..D {
-            if !(s[a].abs() < REACH) || im[a].unsigned_abs() >= 1 << 30 {
-                return Err(format!(
-                    "atom id {} lies {:e} box lengths from the cell along {} (image {}): more \
-                     than 2^30, which image flags cannot hold",
-                    ids[i],
-                    s[a],
-                    ["x", "y", "z"][a],
-                    im[a]
-                ));
-            }
-        }
-    }
-    Ok(())
+    let lines = raw.lines;
+    atoms::into_packing::<D>(&raw.bounds, raw.atoms).map_err(|AtomsError { row, message }| {
+        Error::parse(
+            path,
+            row.and_then(|i| lines.get(i).copied()).unwrap_or(0),
+            message,
+        )
+    })
 }
 
 struct Lines<'a> {
     path: &'a Path,
+    text: &'a str,
     it: std::iter::Peekable<std::iter::Enumerate<std::str::Lines<'a>>>,
 }
 
 impl<'a> Lines<'a> {
+    fn new(path: &'a Path, text: &'a str) -> Self {
+        Lines {
+            path,
+            text,
+            it: text.lines().enumerate().peekable(),
+        }
+    }
+    /// Next line as written, and its 1-based number.
+    fn next_raw(&mut self) -> Option<(u64, &'a str)> {
+        self.it.next().map(|(i, l)| (i as u64 + 1, l))
+    }
     /// Next line with its comment removed, and its 1-based number.
     fn next(&mut self) -> Option<(u64, &'a str)> {
-        self.it
-            .next()
-            .map(|(i, l)| (i as u64 + 1, strip_comment(l).trim()))
+        self.next_raw().map(|(n, l)| (n, strip_comment(l).trim()))
     }
     /// Next non-blank line.
     fn next_content(&mut self) -> Option<(u64, &'a str)> {
@@ -244,6 +157,14 @@ fn int<T: std::str::FromStr>(lines: &Lines, line: u64, tok: &str, what: &str) ->
         .map_err(|_| lines.err(line, format!("{what}: expected an integer, found {tok:?}")))
 }
 
+fn num3(lines: &Lines, line: u64, toks: &[&str], what: [&str; 3]) -> Result<[f64; 3]> {
+    Ok([
+        num(lines, line, toks[0], what[0])?,
+        num(lines, line, toks[1], what[1])?,
+        num(lines, line, toks[2], what[2])?,
+    ])
+}
+
 const SECTIONS: &[&str] = &[
     "Atom Type Labels",
     "Atoms",
@@ -261,80 +182,86 @@ const SECTIONS: &[&str] = &[
     "Bodies",
 ];
 
-fn parse_raw(path: &Path, text: &str) -> Result<RawData> {
-    let mut lines = Lines {
-        path,
-        it: text.lines().enumerate().peekable(),
+/// A section header: its line, name and the style after `#` (`Atoms # sphere`).
+struct Section {
+    line: u64,
+    name: &'static str,
+    style: String,
+}
+
+/// The section `raw_line` opens, if it opens one.
+fn section_at(line: u64, raw_line: &str) -> Option<Section> {
+    let l = strip_comment(raw_line).trim();
+    let name = SECTIONS.iter().find(|s| l.starts_with(**s))?;
+    let style = raw_line
+        .find('#')
+        .map(|k| raw_line[k + 1..].trim().to_string())
+        .unwrap_or_default();
+    Some(Section { line, name, style })
+}
+
+/// The header: counts, the box (restricted, or general triclinic as written), and the first
+/// section.
+struct Header {
+    natoms: usize,
+    ntypes: usize,
+    lo: [f64; 3],
+    hi: [f64; 3],
+    tilt: [f64; 3],
+    general: [Option<[f64; 3]>; 3],
+    origin: Option<[f64; 3]>,
+    general_line: u64,
+    first: Option<Section>,
+}
+
+fn parse_header(lines: &mut Lines) -> Result<Header> {
+    let mut h = Header {
+        natoms: 0,
+        ntypes: 1,
+        lo: [f64::NAN; 3],
+        hi: [f64::NAN; 3],
+        tilt: [0.0; 3],
+        general: [None; 3],
+        origin: None,
+        general_line: 0,
+        first: None,
     };
-    if lines.next().is_none() {
-        return Err(Error::parse(
-            path,
-            1,
-            "empty file: a LAMMPS data file starts with a title line",
-        ));
-    }
-    let (mut natoms, mut ntypes) = (None::<usize>, 1usize);
-    let (mut lo, mut hi, mut tilt) = ([f64::NAN; 3], [f64::NAN; 3], [0.0f64; 3]);
-    let mut general: [Option<[f64; 3]>; 3] = [None; 3];
-    let mut origin: Option<[f64; 3]> = None;
-    let mut general_line = 0;
-    // header
-    let mut section: Option<(u64, String, String)> = None;
-    while let Some((n, raw_line)) = lines.it.next().map(|(i, l)| (i as u64 + 1, l)) {
+    let mut natoms = None;
+    while let Some((n, raw_line)) = lines.next_raw() {
         let l = strip_comment(raw_line).trim();
         if l.is_empty() {
             continue;
         }
-        if let Some(name) = SECTIONS.iter().find(|s| l.starts_with(**s)) {
-            let style = raw_line
-                .find('#')
-                .map(|k| raw_line[k + 1..].trim().to_string())
-                .unwrap_or_default();
-            section = Some((n, name.to_string(), style));
+        if let Some(s) = section_at(n, raw_line) {
+            h.first = Some(s);
             break;
         }
         let t: Vec<&str> = l.split_whitespace().collect();
         match t.as_slice() {
-            [v, "atoms"] => natoms = Some(int(&lines, n, v, "atom count")?),
-            [v, "atom", "types"] => ntypes = int(&lines, n, v, "atom type count")?,
-            [a, b, "xlo", "xhi"] => {
-                lo[0] = num(&lines, n, a, "xlo")?;
-                hi[0] = num(&lines, n, b, "xhi")?;
+            [v, "atoms"] => natoms = Some(int(lines, n, v, "atom count")?),
+            [v, "atom", "types"] => h.ntypes = int(lines, n, v, "atom type count")?,
+            [a, b, lo @ ("xlo" | "ylo" | "zlo"), hi @ ("xhi" | "yhi" | "zhi")]
+                if lo[..1] == hi[..1] =>
+            {
+                let k = ["x", "y", "z"]
+                    .iter()
+                    .position(|x| lo.starts_with(x))
+                    .unwrap();
+                h.lo[k] = num(lines, n, a, lo)?;
+                h.hi[k] = num(lines, n, b, hi)?;
             }
-            [a, b, "ylo", "yhi"] => {
-                lo[1] = num(&lines, n, a, "ylo")?;
-                hi[1] = num(&lines, n, b, "yhi")?;
-            }
-            [a, b, "zlo", "zhi"] => {
-                lo[2] = num(&lines, n, a, "zlo")?;
-                hi[2] = num(&lines, n, b, "zhi")?;
-            }
-            [a, b, c, "xy", "xz", "yz"] => {
-                tilt = [
-                    num(&lines, n, a, "xy")?,
-                    num(&lines, n, b, "xz")?,
-                    num(&lines, n, c, "yz")?,
-                ];
-            }
-            [a, b, c, v @ ("avec" | "bvec" | "cvec")] => {
+            [_, _, _, "xy", "xz", "yz"] => h.tilt = num3(lines, n, &t, ["xy", "xz", "yz"])?,
+            [_, _, _, v @ ("avec" | "bvec" | "cvec")] => {
                 let k = ["avec", "bvec", "cvec"]
                     .iter()
                     .position(|x| x == v)
                     .unwrap();
-                general[k] = Some([
-                    num(&lines, n, a, v)?,
-                    num(&lines, n, b, v)?,
-                    num(&lines, n, c, v)?,
-                ]);
-                general_line = n;
+                h.general[k] = Some(num3(lines, n, &t, [v; 3])?);
+                h.general_line = n;
             }
-            [a, b, c, "abc", "origin"] => {
-                origin = Some([
-                    num(&lines, n, a, "origin")?,
-                    num(&lines, n, b, "origin")?,
-                    num(&lines, n, c, "origin")?,
-                ]);
-                general_line = n;
+            [_, _, _, "abc", "origin"] => {
+                h.origin = Some(num3(lines, n, &t, ["origin"; 3])?);
+                h.general_line = n;
             }
             [_, "bonds"]
             | [_, "angles"]
@@ -352,188 +279,231 @@ fn parse_raw(path: &Path, text: &str) -> Result<RawData> {
             _ => return Err(lines.err(n, format!("unrecognised header line {l:?}"))),
         }
     }
-    let natoms =
-        natoms.ok_or_else(|| Error::parse(path, 0, "missing the 'N atoms' header line"))?;
-    // general triclinic (LAMMPS ≥ 2024 `write_data … triclinic/general`): rotated onto the
-    // restricted cell exactly as a general-triclinic dump is
-    let mut rotation = None;
-    if general.iter().any(|g| g.is_some()) || origin.is_some() {
-        let (Some(a), Some(b), Some(c)) = (general[0], general[1], general[2]) else {
-            return Err(lines.err(
-                general_line,
-                "a general triclinic header needs all of avec, bvec, cvec and abc origin",
-            ));
+    h.natoms =
+        natoms.ok_or_else(|| Error::parse(lines.path, 0, "missing the 'N atoms' header line"))?;
+    Ok(h)
+}
+
+impl Header {
+    /// The restricted box, and the general-triclinic rotation when the file used one (LAMMPS
+    /// ≥ 2024 `write_data … triclinic/general`: rotated onto the restricted cell exactly as a
+    /// general-triclinic dump is).
+    fn bounds(&self, lines: &Lines) -> Result<(LammpsBounds, Option<GeneralBox>)> {
+        let mut b = LammpsBounds {
+            lo: self.lo,
+            hi: self.hi,
+            tilt: self.tilt,
         };
-        let o = origin.unwrap_or([0.0; 3]);
-        let g = crate::lammps::dump::DumpBox::from_general(a, b, c, o, vec![])
-            .map_err(|e| lines.err(general_line, e.to_string()))?;
-        lo = g.lo;
-        hi = g.hi;
-        tilt = g.tilt;
-        rotation = Some(g);
-    }
-    for (a, name) in ["x", "y", "z"].iter().enumerate() {
-        if lo[a].is_nan() {
-            return Err(Error::parse(
-                path,
-                0,
-                format!("missing the '{name}lo {name}hi' header line"),
-            ));
-        }
-        if hi[a] <= lo[a] {
-            return Err(Error::parse(
-                path,
-                0,
-                format!(
-                    "{name}hi = {} is not above {name}lo = {}: not a box",
-                    hi[a], lo[a]
-                ),
-            ));
-        }
-    }
-    // a corrupt count must not reserve more rows than the text can hold
-    let cap = natoms.min(text.len() / 8 + 1);
-    let mut raw = RawData {
-        lo,
-        hi,
-        tilt,
-        atom_types: ntypes,
-        ids: Vec::with_capacity(cap),
-        types: Vec::with_capacity(cap),
-        diameters: Vec::with_capacity(cap),
-        densities: Vec::with_capacity(cap),
-        positions: Vec::with_capacity(cap),
-        images: None,
-        velocities: None,
-    };
-    let mut have_atoms = false;
-    let mut vel_by_id: Option<std::collections::HashMap<u64, [f64; 3]>> = None;
-    while let Some((n, name, style)) = section.take() {
-        let count = match name.as_str() {
-            "Atoms" | "Velocities" => natoms,
-            "Masses" | "Pair Coeffs" | "Atom Type Labels" => ntypes,
-            "PairIJ Coeffs" => ntypes
-                .checked_mul(ntypes.saturating_add(1))
-                .map(|x| x / 2)
-                .ok_or_else(|| lines.err(n, format!("{ntypes} atom types is not a count")))?,
-            other => {
+        let mut rotation = None;
+        if self.general.iter().any(|g| g.is_some()) || self.origin.is_some() {
+            let [Some(a), Some(bv), Some(c)] = self.general else {
                 return Err(lines.err(
-                    n,
-                    format!("section {other:?} is not used by atom_style sphere"),
+                    self.general_line,
+                    "a general triclinic header needs all of avec, bvec, cvec and abc origin",
+                ));
+            };
+            let (g, gb) = GeneralBox::new(a, bv, c, self.origin.unwrap_or([0.0; 3]))
+                .map_err(|e| lines.err(self.general_line, e.to_string()))?;
+            b = gb;
+            rotation = Some(g);
+        }
+        for (a, name) in ["x", "y", "z"].iter().enumerate() {
+            if b.lo[a].is_nan() {
+                return Err(lines.err(0, format!("missing the '{name}lo {name}hi' header line")));
+            }
+            if b.hi[a] <= b.lo[a] {
+                return Err(lines.err(
+                    0,
+                    format!(
+                        "{name}hi = {} is not above {name}lo = {}: not a box",
+                        b.hi[a], b.lo[a]
+                    ),
                 ));
             }
-        };
-        let mut rows = Vec::with_capacity(count.min(text.len() / 2 + 1));
-        for k in 0..count {
-            match lines.next_content() {
-                Some((m, l)) if SECTIONS.iter().any(|s| l.starts_with(s)) => {
-                    return Err(
-                        lines.err(m, format!("section {name} ends after {k} of {count} lines"))
-                    );
-                }
-                Some(row) => rows.push(row),
-                None => {
-                    return Err(lines.err(
-                        n,
-                        format!("file ends inside section {name}: {k} of {count} lines present"),
-                    ))
-                }
+        }
+        Ok((b, rotation))
+    }
+}
+
+/// Rows a section holds.
+fn section_rows(lines: &Lines, s: &Section, natoms: usize, ntypes: usize) -> Result<usize> {
+    match s.name {
+        "Atoms" | "Velocities" => Ok(natoms),
+        "Masses" | "Pair Coeffs" | "Atom Type Labels" => Ok(ntypes),
+        "PairIJ Coeffs" => ntypes
+            .checked_mul(ntypes.saturating_add(1))
+            .map(|x| x / 2)
+            .ok_or_else(|| lines.err(s.line, format!("{ntypes} atom types is not a count"))),
+        other => Err(lines.err(
+            s.line,
+            format!("section {other:?} is not used by atom_style sphere"),
+        )),
+    }
+}
+
+/// The `count` content lines of section `s`, refusing a section that ends early.
+fn take_rows<'a>(lines: &mut Lines<'a>, s: &Section, count: usize) -> Result<Vec<(u64, &'a str)>> {
+    let mut rows = Vec::with_capacity(count.min(lines.text.len() / 2 + 1));
+    for k in 0..count {
+        match lines.next_content() {
+            Some((m, l)) if SECTIONS.iter().any(|h| l.starts_with(h)) => {
+                return Err(lines.err(
+                    m,
+                    format!("section {} ends after {k} of {count} lines", s.name),
+                ));
+            }
+            Some(row) => rows.push(row),
+            None => {
+                return Err(lines.err(
+                    s.line,
+                    format!(
+                        "file ends inside section {}: {k} of {count} lines present",
+                        s.name
+                    ),
+                ))
             }
         }
-        match name.as_str() {
+    }
+    Ok(rows)
+}
+
+/// The section after section `name`, or `None` at the end of the file.
+fn next_section(lines: &mut Lines, name: &str) -> Result<Option<Section>> {
+    let Some((m, l)) = lines.next_content() else {
+        return Ok(None);
+    };
+    let raw_line = lines.text.lines().nth(m as usize - 1).unwrap_or("");
+    section_at(m, raw_line).map(Some).ok_or_else(|| {
+        lines.err(
+            m,
+            format!(
+                "expected a section header after section {name}, found {l:?} (too many lines \
+                 in {name}?)"
+            ),
+        )
+    })
+}
+
+fn parse_raw(path: &Path, text: &str) -> Result<RawData> {
+    let mut lines = Lines::new(path, text);
+    if lines.next().is_none() {
+        return Err(Error::parse(
+            path,
+            1,
+            "empty file: a LAMMPS data file starts with a title line",
+        ));
+    }
+    let header = parse_header(&mut lines)?;
+    let (bounds, rotation) = header.bounds(&lines)?;
+    // a corrupt count must not reserve more rows than the text can hold
+    let cap = header.natoms.min(text.len() / 8 + 1);
+    let mut raw = RawData {
+        bounds,
+        atoms: Atoms3 {
+            ids: Vec::with_capacity(cap),
+            types: Vec::with_capacity(cap),
+            diameters: Vec::with_capacity(cap),
+            densities: Vec::with_capacity(cap),
+            positions: Vec::with_capacity(cap),
+            images: None,
+            velocities: None,
+            has_z: true,
+        },
+        lines: Vec::with_capacity(cap),
+    };
+    let mut have_atoms = false;
+    let mut velocities = None;
+    let mut section = header.first;
+    while let Some(s) = section.take() {
+        let count = section_rows(&lines, &s, header.natoms, header.ntypes)?;
+        let rows = take_rows(&mut lines, &s, count)?;
+        match s.name {
             "Atoms" => {
-                if !style.is_empty() && style.split_whitespace().next() != Some("sphere") {
+                if !s.style.is_empty() && s.style.split_whitespace().next() != Some("sphere") {
                     return Err(lines.err(
-                        n,
+                        s.line,
                         format!(
-                            "Atoms section is '# {style}', expected '# sphere' (atom_style sphere)"
+                            "Atoms section is '# {}', expected '# sphere' (atom_style sphere)",
+                            s.style
                         ),
                     ));
                 }
                 have_atoms = true;
                 parse_atoms(&lines, &rows, &mut raw)?;
             }
-            "Velocities" => {
-                let mut m = std::collections::HashMap::with_capacity(rows.len());
-                for &(ln, l) in &rows {
-                    let t: Vec<&str> = l.split_whitespace().collect();
-                    if t.len() != 7 {
-                        return Err(lines.err(
-                            ln,
-                            format!(
-                                "Velocities line has {} columns, expected 7 (id vx vy vz wx wy wz)",
-                                t.len()
-                            ),
-                        ));
-                    }
-                    let id = int::<u64>(&lines, ln, t[0], "atom id")?;
-                    let v = [
-                        num(&lines, ln, t[1], "vx")?,
-                        num(&lines, ln, t[2], "vy")?,
-                        num(&lines, ln, t[3], "vz")?,
-                    ];
-                    for (k, w) in t[4..7].iter().enumerate() {
-                        num(&lines, ln, w, ["wx", "wy", "wz"][k])?;
-                    }
-                    if m.insert(id, v).is_some() {
-                        return Err(lines.err(ln, format!("atom id {id} has two velocity lines")));
-                    }
-                }
-                vel_by_id = Some(m);
-            }
+            "Velocities" => velocities = Some(parse_velocities(&lines, &rows)?),
             _ => {}
         }
-        // next section header
-        if let Some((m, l)) = lines.next_content() {
-            match SECTIONS.iter().find(|s| l.starts_with(**s)) {
-                Some(s) => {
-                    let raw_line = text.lines().nth(m as usize - 1).unwrap_or("");
-                    let style = raw_line.find('#').map(|k| raw_line[k + 1..].trim().to_string()).unwrap_or_default();
-                    section = Some((m, s.to_string(), style));
-                }
-                None => {
-                    return Err(lines.err(
-                        m,
-                        format!("expected a section header after section {name}, found {l:?} (too many lines in {name}?)"),
-                    ))
-                }
-            }
-        }
+        section = next_section(&mut lines, s.name)?;
     }
     if !have_atoms {
         return Err(Error::parse(path, 0, "no Atoms section"));
     }
     if let Some(g) = rotation {
-        for p in &mut raw.positions {
+        for p in &mut raw.atoms.positions {
             *p = g.rotate_point(*p);
         }
-        if let Some(m) = vel_by_id.as_mut() {
+        if let Some(m) = velocities.as_mut() {
             for v in m.values_mut() {
                 *v = g.rotate_vector(*v);
             }
         }
     }
-    if let Some(m) = vel_by_id {
-        let mut v = Vec::with_capacity(natoms);
-        for id in &raw.ids {
-            v.push(*m.get(id).ok_or_else(|| {
+    if let Some(m) = velocities {
+        raw.atoms.velocities = Some(velocities_by_row(path, &raw.atoms.ids, &m)?);
+    }
+    Ok(raw)
+}
+
+/// The Velocities section by atom id (`id vx vy vz wx wy wz`; the angular velocities are
+/// checked and dropped: frictionless spheres do not rotate).
+fn parse_velocities(lines: &Lines, rows: &[(u64, &str)]) -> Result<HashMap<u64, [f64; 3]>> {
+    let mut m = HashMap::with_capacity(rows.len());
+    for &(ln, l) in rows {
+        let t: Vec<&str> = l.split_whitespace().collect();
+        if t.len() != 7 {
+            return Err(lines.err(
+                ln,
+                format!(
+                    "Velocities line has {} columns, expected 7 (id vx vy vz wx wy wz)",
+                    t.len()
+                ),
+            ));
+        }
+        let id = int::<u64>(lines, ln, t[0], "atom id")?;
+        let v = num3(lines, ln, &t[1..4], ["vx", "vy", "vz"])?;
+        num3(lines, ln, &t[4..7], ["wx", "wy", "wz"])?;
+        if m.insert(id, v).is_some() {
+            return Err(lines.err(ln, format!("atom id {id} has two velocity lines")));
+        }
+    }
+    Ok(m)
+}
+
+/// Velocities in the order of the Atoms section; every atom needs one.
+fn velocities_by_row(
+    path: &Path,
+    ids: &[u64],
+    by_id: &HashMap<u64, [f64; 3]>,
+) -> Result<Vec<[f64; 3]>> {
+    ids.iter()
+        .map(|id| {
+            by_id.get(id).copied().ok_or_else(|| {
                 Error::parse(
                     path,
                     0,
                     format!("atom id {id} has no line in the Velocities section"),
                 )
-            })?);
-        }
-        raw.velocities = Some(v);
-    }
-    Ok(raw)
+            })
+        })
+        .collect()
 }
 
 fn parse_atoms(lines: &Lines, rows: &[(u64, &str)], raw: &mut RawData) -> Result<()> {
     let mut images = Vec::new();
     let mut with_images = None;
-    let mut seen: std::collections::HashMap<u64, u64> =
-        std::collections::HashMap::with_capacity(rows.len());
+    let mut seen: HashMap<u64, u64> = HashMap::with_capacity(rows.len());
+    let atoms = &mut raw.atoms;
     for &(ln, l) in rows {
         let t: Vec<&str> = l.split_whitespace().collect();
         let img = match t.len() {
@@ -559,8 +529,8 @@ fn parse_atoms(lines: &Lines, rows: &[(u64, &str)], raw: &mut RawData) -> Result
                 format!("atom id {id} appears twice in Atoms (also at line {first}); ids must be unique"),
             ));
         }
-        raw.ids.push(id);
-        raw.types.push(int(lines, ln, t[1], "atom type")?);
+        atoms.ids.push(id);
+        atoms.types.push(int(lines, ln, t[1], "atom type")?);
         let d = num(lines, ln, t[2], "diameter")?;
         if d <= 0.0 {
             return Err(lines.err(
@@ -568,17 +538,16 @@ fn parse_atoms(lines: &Lines, rows: &[(u64, &str)], raw: &mut RawData) -> Result
                 format!("diameter {d} must be positive (point particles are not spheres)"),
             ));
         }
-        raw.diameters.push(d);
+        atoms.diameters.push(d);
         let rho = num(lines, ln, t[3], "density")?;
         if rho <= 0.0 {
             return Err(lines.err(ln, format!("density {rho} must be positive")));
         }
-        raw.densities.push(rho);
-        raw.positions.push([
-            num(lines, ln, t[4], "x")?,
-            num(lines, ln, t[5], "y")?,
-            num(lines, ln, t[6], "z")?,
-        ]);
+        atoms.densities.push(rho);
+        atoms
+            .positions
+            .push(num3(lines, ln, &t[4..7], ["x", "y", "z"])?);
+        raw.lines.push(ln);
         if img {
             images.push([
                 int(lines, ln, t[7], "ix")?,
@@ -588,7 +557,7 @@ fn parse_atoms(lines: &Lines, rows: &[(u64, &str)], raw: &mut RawData) -> Result
         }
     }
     if with_images == Some(true) {
-        raw.images = Some(images);
+        atoms.images = Some(images);
     }
     Ok(())
 }
@@ -610,23 +579,18 @@ pub fn format_data<const D: usize>(packing: &Packing<D>, title: &str) -> String 
     let mut s = String::with_capacity(64 * n + 512);
     let title = title.replace('\n', " ");
     s.push_str(&format!("{title}\n\n{n} atoms\n{ntypes} atom types\n\n"));
-    let axes = ["x", "y", "z"];
-    for (a, name) in axes.iter().enumerate() {
-        if a < D {
-            push_f64(&mut s, c.lo()[a]);
-            s.push(' ');
-            push_f64(&mut s, c.hi()[a]);
-        } else {
-            s.push_str("-0.5 0.5");
-        }
+    let b = c.to_lammps();
+    for (a, name) in ["x", "y", "z"].iter().enumerate() {
+        push_f64(&mut s, b.lo[a]);
+        s.push(' ');
+        push_f64(&mut s, b.hi[a]);
         s.push_str(&format!(" {name}lo {name}hi\n"));
     }
-    let tilt = |i: usize, j: usize| if j < D { c.tilt(i, j) } else { 0.0 };
-    for (k, (i, j)) in [(0, 1), (0, 2), (1, 2)].into_iter().enumerate() {
+    for k in 0..3 {
         if k > 0 {
             s.push(' ');
         }
-        push_f64(&mut s, tilt(i, j));
+        push_f64(&mut s, b.tilt[k]);
     }
     s.push_str(" xy xz yz\n\nAtoms # sphere\n\n");
     for i in 0..n {
@@ -663,6 +627,7 @@ pub fn format_data<const D: usize>(packing: &Packing<D>, title: &str) -> String 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::cell::{Cell, Vector};
     use crate::packing::place_dilute;
     use rand::SeedableRng;
 

@@ -9,17 +9,18 @@
 //!   cell (as some readers do) inflates the volume and shears every image.
 //! * General triclinic (`ITEM: BOX BOUNDS abc origin pp pp pp`, LAMMPS ≥ 2024 with
 //!   `dump_modify triclinic/general yes`): three lines `ax ay az ox` … the edge vectors
-//!   `a, b, c` and the origin. LAMMPS's restricted cell is the rotation `R` that takes `a` to
-//!   `+x` and puts `b` in the upper xy half-plane: `a' = (|a|, 0, 0)`,
-//!   `b' = (b·â, |â×b|, 0)`, `c' = (c·â, c·b̂⊥, c·n̂)` with `n̂ = â × b̂⊥`. Points map as
-//!   `r' = o + R (r − o)` and vectors as `v' = R v`, so the restricted cell keeps the origin.
-//!   (LAMMPS requires `(a, b, c)` right-handed; a left-handed triple is refused here too.)
+//!   `a, b, c` and the origin, rotated onto the restricted cell as
+//!   [`crate::lammps::general`] describes.
+//!
+//! The restricted box converts to and from [`Cell`] through [`LammpsBounds`], as a data
+//! file's box does.
 
 use nalgebra::Matrix3;
 use serde::Serialize;
 
-use crate::cell::{Cell, Vector};
+use crate::cell::{Cell, LammpsBounds};
 use crate::error::{Error, Result};
+pub use crate::lammps::general::GeneralBox;
 
 /// How the box header was written.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
@@ -31,17 +32,6 @@ pub enum BoxStyle {
     Triclinic,
     /// General triclinic: edge vectors `a b c` and origin (LAMMPS ≥ 2024).
     General,
-}
-
-/// General-triclinic edge vectors as written, and the rotation onto the restricted cell.
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct GeneralBox {
-    pub a: [f64; 3],
-    pub b: [f64; 3],
-    pub c: [f64; 3],
-    pub origin: [f64; 3],
-    /// Rows of `R`: `r_restricted = origin + R (r_general − origin)`.
-    pub rotation: [[f64; 3]; 3],
 }
 
 /// The box of one frame: the restricted LAMMPS cell plus how the file described it.
@@ -133,57 +123,17 @@ impl DumpBox {
         origin: [f64; 3],
         boundary: Vec<String>,
     ) -> Result<Self> {
-        let (va, vb, vc) = (
-            nalgebra::Vector3::from(a),
-            nalgebra::Vector3::from(b),
-            nalgebra::Vector3::from(c),
-        );
-        let la = va.norm();
-        if !(la.is_finite() && la > 0.0) {
-            return Err(Error::Geometry(format!(
-                "general triclinic edge vector a = {a:?} has no length"
-            )));
-        }
-        let ahat = va / la;
-        let bx = vb.dot(&ahat);
-        let bperp = vb - ahat * bx;
-        let by = bperp.norm();
-        if !(by.is_finite() && by > 1e-300 && by > 1e-14 * vb.norm()) {
-            return Err(Error::Geometry(format!(
-                "general triclinic edge vectors a = {a:?} and b = {b:?} are parallel: not a box"
-            )));
-        }
-        let bhat = bperp / by;
-        let nhat = ahat.cross(&bhat);
-        let (cx, cy, cz) = (vc.dot(&ahat), vc.dot(&bhat), vc.dot(&nhat));
-        if !(cz.is_finite() && cz > 0.0) {
-            return Err(Error::Geometry(format!(
-                "general triclinic edge vectors a = {a:?}, b = {b:?}, c = {c:?} are {}; LAMMPS \
-                 requires a right-handed (a, b, c) with positive volume",
-                if cz < 0.0 { "left-handed" } else { "coplanar" }
-            )));
-        }
-        let rotation = [
-            [ahat.x, ahat.y, ahat.z],
-            [bhat.x, bhat.y, bhat.z],
-            [nhat.x, nhat.y, nhat.z],
-        ];
-        let bx_ = DumpBox {
+        let (g, bounds) = GeneralBox::new(a, b, c, origin)?;
+        let bx = DumpBox {
             style: BoxStyle::General,
             boundary,
-            lo: origin,
-            hi: [origin[0] + la, origin[1] + by, origin[2] + cz],
-            tilt: [bx, cx, cy],
-            general: Some(GeneralBox {
-                a,
-                b,
-                c,
-                origin,
-                rotation,
-            }),
+            lo: bounds.lo,
+            hi: bounds.hi,
+            tilt: bounds.tilt,
+            general: Some(g),
         };
-        bx_.check()?;
-        Ok(bx_)
+        bx.check()?;
+        Ok(bx)
     }
 
     fn check(&self) -> Result<()> {
@@ -268,41 +218,33 @@ impl DumpBox {
         ]
     }
 
+    /// The restricted box as LAMMPS bounds.
+    pub fn bounds(&self) -> LammpsBounds {
+        LammpsBounds {
+            lo: self.lo,
+            hi: self.hi,
+            tilt: self.tilt,
+        }
+    }
+
     /// The cell as a `Cell<D>` (2d takes `x, y` and the tilt `xy`; its z tilts must be zero).
     pub fn cell<const D: usize>(&self) -> Result<Cell<D>> {
-        let lo = Vector::<D>::from_fn(|a, _| self.lo[a]);
-        let len = self.lengths();
-        let len = Vector::<D>::from_fn(|a, _| len[a]);
-        let tilts: Vec<f64> = if D == 2 {
-            if self.tilt[1] != 0.0 || self.tilt[2] != 0.0 {
-                return Err(Error::Geometry(format!(
-                    "a 2d cell cannot have xz = {} or yz = {}",
-                    self.tilt[1], self.tilt[2]
-                )));
-            }
-            vec![self.tilt[0]]
-        } else {
-            self.tilt.to_vec()
-        };
-        Cell::new(lo, len, &tilts)
+        Cell::from_lammps(&self.bounds())
     }
 
     /// A box for `cell` (2d: z from −0.5 to 0.5, as LAMMPS writes 2d boxes).
     pub fn from_cell<const D: usize>(cell: &Cell<D>) -> DumpBox {
-        let lo = |a: usize| if a < D { cell.lo()[a] } else { -0.5 };
-        let hi = |a: usize| if a < D { cell.hi()[a] } else { 0.5 };
-        let tilt = |i: usize, j: usize| if j < D { cell.tilt(i, j) } else { 0.0 };
-        let t = [tilt(0, 1), tilt(0, 2), tilt(1, 2)];
+        let b = cell.to_lammps();
         DumpBox {
-            style: if t == [0.0; 3] {
+            style: if b.tilt == [0.0; 3] {
                 BoxStyle::Orthogonal
             } else {
                 BoxStyle::Triclinic
             },
             boundary: vec!["pp".into(), "pp".into(), "pp".into()],
-            lo: [lo(0), lo(1), lo(2)],
-            hi: [hi(0), hi(1), hi(2)],
-            tilt: t,
+            lo: b.lo,
+            hi: b.hi,
+            tilt: b.tilt,
             general: None,
         }
     }
@@ -312,12 +254,7 @@ impl DumpBox {
     pub fn rotate_point(&self, r: [f64; 3]) -> [f64; 3] {
         match &self.general {
             None => r,
-            Some(g) => {
-                let o = g.origin;
-                let d = [r[0] - o[0], r[1] - o[1], r[2] - o[2]];
-                let v = rot(&g.rotation, d);
-                [o[0] + v[0], o[1] + v[1], o[2] + v[2]]
-            }
+            Some(g) => g.rotate_point(r),
         }
     }
 
@@ -326,18 +263,9 @@ impl DumpBox {
     pub fn rotate_vector(&self, v: [f64; 3]) -> [f64; 3] {
         match &self.general {
             None => v,
-            Some(g) => rot(&g.rotation, v),
+            Some(g) => g.rotate_vector(v),
         }
     }
-}
-
-#[inline]
-fn rot(r: &[[f64; 3]; 3], v: [f64; 3]) -> [f64; 3] {
-    [
-        r[0][0] * v[0] + r[0][1] * v[1] + r[0][2] * v[2],
-        r[1][0] * v[0] + r[1][1] * v[1] + r[1][2] * v[2],
-        r[2][0] * v[0] + r[2][1] * v[1] + r[2][2] * v[2],
-    ]
 }
 
 #[cfg(test)]

@@ -5,9 +5,12 @@ use std::path::PathBuf;
 use serde::Serialize;
 
 use super::bounds::DumpBox;
-use crate::cell::Vector;
 use crate::error::{Error, Result};
+use crate::lammps::atoms::{self, Atoms3};
 use crate::packing::{AnyPacking, Packing};
+
+/// Per-atom columns a packing does not model, by name, in the packing's particle order.
+pub type ExtraColumns = Vec<(String, Vec<f64>)>;
 
 /// The values of one per-atom column.
 #[derive(Clone, Debug, PartialEq)]
@@ -187,7 +190,7 @@ pub struct Coordinates {
 pub struct FramePacking {
     pub packing: AnyPacking,
     pub timestep: u64,
-    pub extra: Vec<(String, Vec<f64>)>,
+    pub extra: ExtraColumns,
 }
 
 impl Frame {
@@ -441,10 +444,12 @@ impl Frame {
             .collect())
     }
 
-    /// The dimension this frame describes: 2 when it has no z coordinates, a zero z extent,
-    /// or no z tilts and every z = 0 (an empty frame: z bounds ±0.5, LAMMPS's 2d default).
+    /// The dimension this frame describes, by the rule shared with data files
+    /// ([`atoms::detect_dimension`]): 2 when it has no z coordinates, a zero z extent, or no z
+    /// tilts and every z = 0 (an empty frame: z bounds ±0.5, LAMMPS's 2d default).
     pub fn detect_dimension(&self) -> usize {
-        let b = &self.bbox;
+        let b = self.bbox.bounds();
+        // the box alone decides before any coordinate is converted
         if b.hi[2] == b.lo[2] {
             return 2;
         }
@@ -452,11 +457,15 @@ impl Frame {
             return 3;
         }
         match self.coordinates() {
-            Ok(c) if !c.has_z => 2,
-            Ok(c) if c.positions.is_empty() && b.lo[2] == -0.5 && b.hi[2] == 0.5 => 2,
-            Ok(c) if c.positions.is_empty() => 3,
-            Ok(c) if c.positions.iter().all(|p| p[2] == 0.0) => 2,
-            _ => 3,
+            Ok(c) => atoms::detect_dimension(
+                &b,
+                &Atoms3 {
+                    positions: c.positions,
+                    has_z: c.has_z,
+                    ..Atoms3::default()
+                },
+            ),
+            Err(_) => 3,
         }
     }
 
@@ -465,15 +474,7 @@ impl Frame {
     /// else 1), positions, images, velocities (`vx vy vz`), and every other numeric column
     /// in `extra`, named as in the file.
     pub fn to_packing(&self, dim: Option<usize>) -> Result<FramePacking> {
-        let dim = match dim {
-            None => self.detect_dimension(),
-            Some(d @ (2 | 3)) => d,
-            Some(d) => {
-                return Err(Error::Param(format!(
-                    "--dim {d}: only 2 and 3 are supported"
-                )))
-            }
-        };
+        let dim = atoms::choose_dimension(dim, || self.detect_dimension())?;
         let (packing, extra) = if dim == 2 {
             let (p, e) = self.packing_dim::<2>()?;
             (AnyPacking::Two(p), e)
@@ -488,172 +489,15 @@ impl Frame {
         })
     }
 
-    /// [`Frame::to_packing`] for a known dimension.
-    #[allow(clippy::type_complexity)]
-    pub fn packing_dim<const D: usize>(&self) -> Result<(Packing<D>, Vec<(String, Vec<f64>)>)> {
-        let n = self.len();
-        let cell = self
-            .bbox
-            .cell::<D>()
-            .map_err(|e| self.err_header(format!("box: {e}")))?;
-        let coords = self.coordinates()?;
-        let mut used: Vec<&str> = Vec::new();
-        for set in coordinate_sets() {
-            used.extend(set);
-        }
-        used.extend(["ix", "iy", "iz", "id", "type"]);
-        if D == 2 {
-            if let Some(i) = coords.positions.iter().position(|p| p[2] != 0.0) {
-                return Err(self.err_at(
-                    i,
-                    format!(
-                        "atom has z = {} in a 2d frame; 2d atoms must have z = 0 (or read it \
-                         with --dim 3)",
-                        coords.positions[i][2]
-                    ),
-                ));
-            }
-        } else if self.bbox.hi[2] == self.bbox.lo[2] {
-            return Err(
-                self.err_header("the box has zero z extent, so it is 2d; it cannot be read as 3d")
-            );
-        }
-        let ids: Vec<u64> = match self.column("id") {
-            None => (1..=n as u64).collect(),
-            Some(ColumnData::Int(v)) => {
-                let mut out = Vec::with_capacity(n);
-                for (i, &x) in v.iter().enumerate() {
-                    if x < 0 {
-                        return Err(self.err_at(i, format!("atom id {x} is negative")));
-                    }
-                    out.push(x as u64);
-                }
-                out
-            }
-            Some(_) => return Err(self.err_header("column id must hold integers")),
-        };
-        let types: Vec<u32> = match self.column("type") {
-            None => vec![1; n],
-            Some(ColumnData::Int(v)) => {
-                let mut out = Vec::with_capacity(n);
-                for (i, &x) in v.iter().enumerate() {
-                    out.push(u32::try_from(x).map_err(|_| {
-                        self.err_at(i, format!("atom type {x} is not a positive 32-bit integer"))
-                    })?);
-                }
-                out
-            }
-            Some(ColumnData::Str(v)) => {
-                // type labels: numbered in order of first appearance
-                let mut labels: Vec<&str> = Vec::new();
-                v.iter()
-                    .map(|s| match labels.iter().position(|l| l == s) {
-                        Some(k) => k as u32 + 1,
-                        None => {
-                            labels.push(s);
-                            labels.len() as u32
-                        }
-                    })
-                    .collect()
-            }
-            Some(ColumnData::Float(_)) => {
-                return Err(self.err_header("column type must hold integers or labels"))
-            }
-        };
-        let num = |name: &str| -> Result<Option<Vec<f64>>> {
-            match self.column(name) {
-                None => Ok(None),
-                Some(c) => c.to_f64().map(Some).ok_or_else(|| {
-                    self.err_header(format!("column {name} holds text, expected numbers"))
-                }),
-            }
-        };
-        let diameters = if let Some(d) = num("diameter")? {
-            used.push("diameter");
-            d
-        } else if let Some(r) = num("radius")? {
-            used.push("radius");
-            r.iter().map(|r| 2.0 * r).collect()
-        } else {
-            return Err(self.err_header(format!(
-                "no diameter or radius column (found {}); a packing needs particle sizes: dump \
-                 them with `dump custom … diameter` (atom_style sphere)",
-                self.names().join(" ")
-            )));
-        };
-        if let Some(i) = diameters.iter().position(|&d| !(d > 0.0 && d.is_finite())) {
-            return Err(self.err_at(
-                i,
-                format!(
-                    "diameter {} must be positive (point particles are not spheres)",
-                    diameters[i]
-                ),
-            ));
-        }
-        let densities = if let Some(rho) = num("density")? {
-            used.push("density");
-            rho
-        } else if let Some(m) = num("mass")? {
-            used.push("mass");
-            m.iter()
-                .zip(&diameters)
-                .map(|(m, d)| m / crate::packing::sphere_mass(*d, 1.0))
-                .collect()
-        } else {
-            vec![1.0; n]
-        };
-        if let Some(i) = densities.iter().position(|&r| !(r > 0.0 && r.is_finite())) {
-            return Err(self.err_at(
-                i,
-                format!("density {} must be positive and finite", densities[i]),
-            ));
-        }
-        let velocities = match (num("vx")?, num("vy")?) {
-            (Some(vx), Some(vy)) => {
-                let vz = num("vz")?;
-                used.extend(["vx", "vy", "vz"]);
-                Some(
-                    (0..n)
-                        .map(|i| {
-                            let v = [vx[i], vy[i], vz.as_ref().map_or(0.0, |z| z[i])];
-                            Vector::<D>::from_fn(|a, _| v[a])
-                        })
-                        .collect(),
-                )
-            }
-            _ => None,
-        };
-        let positions: Vec<Vector<D>> = coords
-            .positions
-            .iter()
-            .map(|p| Vector::<D>::from_fn(|a, _| p[a]))
-            .collect();
-        let images: Option<Vec<[i32; D]>> = coords.images.map(|v| {
-            v.iter()
-                .map(|im| {
-                    let mut o = [0i32; D];
-                    o.copy_from_slice(&im[..D]);
-                    o
-                })
-                .collect()
-        });
-        if let Err(m) = crate::lammps::data::check_reach(&cell, &positions, images.as_deref(), &ids)
-        {
-            return Err(self.err_header(m));
-        }
-        let packing = Packing {
-            cell,
-            ids,
-            types,
-            diameters,
-            densities,
-            positions,
-            velocities,
-            images,
-        };
-        packing
-            .validate()
-            .map_err(|e| self.err_header(e.to_string()))?;
+    /// [`Frame::to_packing`] for a known dimension: the frame's atoms in three dimensions
+    /// ([`Frame::atoms3`]), converted as a data file's are ([`atoms::into_packing`]).
+    pub fn packing_dim<const D: usize>(&self) -> Result<(Packing<D>, ExtraColumns)> {
+        let (atoms3, used) = self.atoms3()?;
+        let packing =
+            atoms::into_packing::<D>(&self.bbox.bounds(), atoms3).map_err(|e| match e.row {
+                Some(i) => self.err_at(i, e.message),
+                None => self.err_header(e.message),
+            })?;
         let extra = self
             .columns
             .iter()
@@ -661,5 +505,148 @@ impl Frame {
             .filter_map(|c| c.data.to_f64().map(|v| (c.name.clone(), v)))
             .collect();
         Ok((packing, extra))
+    }
+
+    /// The per-atom data a packing models, in three dimensions, and the names of the columns
+    /// it used (the others become extra columns).
+    pub fn atoms3(&self) -> Result<(Atoms3, Vec<&'static str>)> {
+        let coords = self.coordinates()?;
+        let mut used: Vec<&'static str> = coordinate_sets().into_iter().flatten().collect();
+        used.extend(["ix", "iy", "iz", "id", "type"]);
+        let ids = self.atom_ids()?;
+        let types = self.atom_types()?;
+        let (diameters, size_column) = self.diameters()?;
+        used.push(size_column);
+        let (densities, density_column) = self.densities(&diameters)?;
+        used.extend(density_column);
+        let velocities = self.velocities()?;
+        if velocities.is_some() {
+            used.extend(["vx", "vy", "vz"]);
+        }
+        let atoms = Atoms3 {
+            ids,
+            types,
+            diameters,
+            densities,
+            positions: coords.positions,
+            images: coords.images,
+            velocities,
+            has_z: coords.has_z,
+        };
+        Ok((atoms, used))
+    }
+
+    /// Ids from the `id` column, or 1..=N without one.
+    fn atom_ids(&self) -> Result<Vec<u64>> {
+        match self.column("id") {
+            None => Ok((1..=self.len() as u64).collect()),
+            Some(ColumnData::Int(v)) => v
+                .iter()
+                .enumerate()
+                .map(|(i, &x)| {
+                    u64::try_from(x).map_err(|_| self.err_at(i, format!("atom id {x} is negative")))
+                })
+                .collect(),
+            Some(_) => Err(self.err_header("column id must hold integers")),
+        }
+    }
+
+    /// Types from the `type` column (type labels numbered in order of first appearance), or 1.
+    fn atom_types(&self) -> Result<Vec<u32>> {
+        match self.column("type") {
+            None => Ok(vec![1; self.len()]),
+            Some(ColumnData::Int(v)) => v
+                .iter()
+                .enumerate()
+                .map(|(i, &x)| {
+                    u32::try_from(x).map_err(|_| {
+                        self.err_at(i, format!("atom type {x} is not a positive 32-bit integer"))
+                    })
+                })
+                .collect(),
+            Some(ColumnData::Str(v)) => {
+                let mut labels: Vec<&str> = Vec::new();
+                Ok(v.iter()
+                    .map(|s| match labels.iter().position(|l| l == s) {
+                        Some(k) => k as u32 + 1,
+                        None => {
+                            labels.push(s);
+                            labels.len() as u32
+                        }
+                    })
+                    .collect())
+            }
+            Some(ColumnData::Float(_)) => {
+                Err(self.err_header("column type must hold integers or labels"))
+            }
+        }
+    }
+
+    /// A numeric column as floats, `None` when absent; text is an error.
+    fn numeric(&self, name: &str) -> Result<Option<Vec<f64>>> {
+        match self.column(name) {
+            None => Ok(None),
+            Some(c) => c.to_f64().map(Some).ok_or_else(|| {
+                self.err_header(format!("column {name} holds text, expected numbers"))
+            }),
+        }
+    }
+
+    /// Diameters from `diameter` or `2 × radius`, and the column they came from.
+    fn diameters(&self) -> Result<(Vec<f64>, &'static str)> {
+        let (d, column) = if let Some(d) = self.numeric("diameter")? {
+            (d, "diameter")
+        } else if let Some(r) = self.numeric("radius")? {
+            (r.iter().map(|r| 2.0 * r).collect(), "radius")
+        } else {
+            return Err(self.err_header(format!(
+                "no diameter or radius column (found {}); a packing needs particle sizes: dump \
+                 them with `dump custom … diameter` (atom_style sphere)",
+                self.names().join(" ")
+            )));
+        };
+        if let Some(i) = d.iter().position(|&d| !(d > 0.0 && d.is_finite())) {
+            return Err(self.err_at(
+                i,
+                format!(
+                    "diameter {} must be positive (point particles are not spheres)",
+                    d[i]
+                ),
+            ));
+        }
+        Ok((d, column))
+    }
+
+    /// Densities from `density`, or `mass` over the sphere volume, else 1; and the column used.
+    fn densities(&self, diameters: &[f64]) -> Result<(Vec<f64>, Option<&'static str>)> {
+        let (rho, column) = if let Some(rho) = self.numeric("density")? {
+            (rho, Some("density"))
+        } else if let Some(m) = self.numeric("mass")? {
+            let rho = m
+                .iter()
+                .zip(diameters)
+                .map(|(m, d)| m / crate::packing::sphere_mass(*d, 1.0))
+                .collect();
+            (rho, Some("mass"))
+        } else {
+            (vec![1.0; self.len()], None)
+        };
+        if let Some(i) = rho.iter().position(|&r| !(r > 0.0 && r.is_finite())) {
+            return Err(self.err_at(i, format!("density {} must be positive and finite", rho[i])));
+        }
+        Ok((rho, column))
+    }
+
+    /// Velocities from `vx vy [vz]`, when the frame has them.
+    fn velocities(&self) -> Result<Option<Vec<[f64; 3]>>> {
+        let (Some(vx), Some(vy)) = (self.numeric("vx")?, self.numeric("vy")?) else {
+            return Ok(None);
+        };
+        let vz = self.numeric("vz")?;
+        Ok(Some(
+            (0..self.len())
+                .map(|i| [vx[i], vy[i], vz.as_ref().map_or(0.0, |z| z[i])])
+                .collect(),
+        ))
     }
 }

@@ -30,7 +30,8 @@ use std::path::Path;
 
 pub use bounds::{BoxStyle, DumpBox, GeneralBox};
 pub use frame::{
-    Column, ColumnData, CoordinateSource, Coordinates, Frame, FrameInfo, FramePacking, Span,
+    Column, ColumnData, CoordinateSource, Coordinates, ExtraColumns, Frame, FrameInfo,
+    FramePacking, Span,
 };
 pub use read::DumpReader;
 pub use write::{write_dump, write_frame, DumpWriter};
@@ -41,6 +42,37 @@ use crate::error::{Error, Result};
 /// dimension `dim` (`None`: detected, see [`Frame::detect_dimension`]).
 pub fn read_packing(path: &Path, frame: Option<usize>, dim: Option<usize>) -> Result<FramePacking> {
     read_frame(path, frame)?.to_packing(dim)
+}
+
+/// The 0-based index of frame `requested` in a dump of `n` frames: negative counts from the
+/// end (`-1` is the last). The one place a `--frame` is resolved.
+pub fn resolve_frame(path: &Path, requested: i64, n: usize) -> Result<usize> {
+    let k = if requested < 0 {
+        n as i64 + requested
+    } else {
+        requested
+    };
+    if k < 0 || k as usize >= n {
+        return Err(frame_out_of_range(path, requested, n));
+    }
+    Ok(k as usize)
+}
+
+fn frame_out_of_range(path: &Path, requested: i64, n: usize) -> Error {
+    Error::Param(format!(
+        "--frame {requested}: {} has only {n} frames (0-based; -1 is the last)",
+        path.display()
+    ))
+}
+
+/// Reads frame `frame` of the dump at `path` (0-based, negative from the end; `None` = the
+/// last) with all its columns.
+pub fn read_frame_at(path: &Path, frame: Option<i64>) -> Result<Frame> {
+    match frame {
+        None => read_frame(path, None),
+        Some(k) if k >= 0 => read_frame(path, Some(k as usize)),
+        Some(k) => read_frame(path, Some(resolve_frame(path, k, count_frames(path)?)?)),
+    }
 }
 
 /// Reads frame `frame` (0-based; `None` = last) with all its columns.
@@ -67,18 +99,12 @@ pub fn read_frame(path: &Path, frame: Option<usize>) -> Result<Frame> {
     let mut r = DumpReader::open(path)?;
     for i in 0..k {
         if r.skip_frame()?.is_none() {
-            return Err(Error::Param(format!(
-                "--frame {k}: {} has only {i} frames (0-based; -1 is the last)",
-                path.display()
-            )));
+            return Err(frame_out_of_range(path, k as i64, i));
         }
     }
-    let mut f = r.next_frame()?.ok_or_else(|| {
-        Error::Param(format!(
-            "--frame {k}: {} has only {k} frames (0-based; -1 is the last)",
-            path.display()
-        ))
-    })?;
+    let mut f = r
+        .next_frame()?
+        .ok_or_else(|| frame_out_of_range(path, k as i64, k))?;
     f.index = k;
     Ok(f)
 }
