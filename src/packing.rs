@@ -73,14 +73,23 @@ impl<const D: usize> Packing<D> {
         (0..self.len()).map(|i| self.mass(i)).collect()
     }
 
-    /// Packing fraction `Σ k_d D^d / V`.
+    /// Packing (volume, area in 2d) fraction `ρ = Σ k_d Dᵢᵈ / V`, as the paper names it (φ_R
+    /// is the rattler fraction). The one place powerjam computes it.
+    pub fn rho(&self) -> f64 {
+        solid_volume(D, self.diameters.iter().copied()) / self.cell.volume()
+    }
+
+    /// `ρ` of the particles `keep` marks (e.g. the non-rattlers).
+    pub fn rho_of(&self, keep: &[bool]) -> f64 {
+        assert_eq!(keep.len(), self.len());
+        let kept = self.diameters.iter().zip(keep).filter(|(_, &k)| k);
+        solid_volume(D, kept.map(|(&d, _)| d)) / self.cell.volume()
+    }
+
+    /// The former name of [`Packing::rho`].
+    #[deprecated(note = "use Packing::rho: ρ is the paper's name for the packing fraction")]
     pub fn packing_fraction(&self) -> f64 {
-        let k = unit_diameter_volume(D);
-        self.diameters
-            .iter()
-            .map(|d| k * d.powi(D as i32))
-            .sum::<f64>()
-            / self.cell.volume()
+        self.rho()
     }
 
     /// Reduced coordinates of every particle, folded into `[0, 1)`.
@@ -179,6 +188,12 @@ impl<const D: usize> Packing<D> {
     }
 }
 
+/// Solid volume (area in 2d) `Σ k_d Dᵈ` of particles of `diameters` in `dim` dimensions.
+pub fn solid_volume(dim: usize, diameters: impl IntoIterator<Item = f64>) -> f64 {
+    let k = unit_diameter_volume(dim);
+    diameters.into_iter().map(|d| k * d.powi(dim as i32)).sum()
+}
+
 /// `ρ_m π D³ / 6`.
 pub fn sphere_mass(diameter: f64, density: f64) -> f64 {
     density * std::f64::consts::PI * diameter.powi(3) / 6.0
@@ -259,8 +274,7 @@ pub fn place_dilute<const D: usize, R: Rng>(
             "diameter {d} is not positive and finite"
         )));
     }
-    let k = unit_diameter_volume(D);
-    let vol: f64 = diameters.iter().map(|d| k * d.powi(D as i32)).sum();
+    let vol = solid_volume(D, diameters.iter().copied());
     let side = (vol / phi0).powf(1.0 / D as f64);
     let dmax = diameters.iter().cloned().fold(0.0, f64::max);
     let dmin = diameters.iter().cloned().fold(f64::INFINITY, f64::min);
@@ -470,7 +484,7 @@ mod tests {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
         let d = law.sample(2000, &mut rng);
         let (p, _) = place_dilute::<3, _>(&d, 0.2, &mut rng).unwrap();
-        assert!((p.packing_fraction() - 0.2).abs() < 1e-12);
+        assert!((p.rho() - 0.2).abs() < 1e-12);
         assert_no_overlap(&p);
         assert_eq!(p.diameters, d);
     }
@@ -545,6 +559,6 @@ mod tests {
         let c = Cell::<2>::cube(10.0).unwrap();
         let p = Packing::new(c, vec![Vector::<2>::zeros()], vec![2.0]);
         assert!((p.mass(0) - std::f64::consts::PI * 8.0 / 6.0).abs() < 1e-15);
-        assert!((p.packing_fraction() - std::f64::consts::PI / 100.0).abs() < 1e-15);
+        assert!((p.rho() - std::f64::consts::PI / 100.0).abs() < 1e-15);
     }
 }

@@ -68,7 +68,7 @@ fn generate_2d_is_a_true_2d_file() {
         panic!("not read as 2d")
     };
     assert!(p.diameters.iter().filter(|&&d| d > 0.95 * 6.0).count() >= 50);
-    assert!((p.packing_fraction() - 0.2).abs() < 1e-12);
+    assert!((p.rho() - 0.2).abs() < 1e-12);
 }
 
 #[test]

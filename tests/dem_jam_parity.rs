@@ -67,7 +67,7 @@ fn compare<const D: usize>(n: usize, lambda: f64, seeds: &[u64]) {
             let fin = powerjam::lammps::data::read_data_dim::<D>(&out.join("final.data")).unwrap();
             let (phi_r, z_nr) = dem_common::network(&fin);
             let phi = s["phi"].as_f64().unwrap();
-            assert!((fin.packing_fraction() - phi).abs() < 1e-6);
+            assert!((fin.rho() - phi).abs() < 1e-6);
             vals[k].push([phi, phi_r, z_nr]);
         }
     }

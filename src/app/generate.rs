@@ -138,7 +138,6 @@ fn place_and_write<const D: usize>(
     );
     write_data(&args.output, &packing, &title)?;
     let n = diameters.len();
-    let kd = crate::psd::unit_diameter_volume(D);
     let big = diameters
         .iter()
         .filter(|&&d| d > BIG_FRACTION * args.lambda)
@@ -155,7 +154,7 @@ fn place_and_write<const D: usize>(
         p_big: law.p_big(),
         mean_diameter: diameters.iter().sum::<f64>() / n as f64,
         mean_diameter_expected: law.moment(1.0),
-        mean_volume: diameters.iter().map(|d| kd * d.powi(D as i32)).sum::<f64>() / n as f64,
+        mean_volume: crate::packing::solid_volume(D, diameters.iter().copied()) / n as f64,
         mean_volume_expected: law.mean_volume(D),
         d_min: diameters.iter().cloned().fold(f64::INFINITY, f64::min),
         d_max: diameters.iter().cloned().fold(0.0, f64::max),

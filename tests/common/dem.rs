@@ -36,7 +36,7 @@ pub fn squeezed<const D: usize>(
     vscale: f64,
 ) -> Packing<D> {
     let mut p = dilute::<D>(seed, n, 2.8, lambda, 0.2);
-    let s = (p.packing_fraction() / phi).powf(1.0 / D as f64);
+    let s = (p.rho() / phi).powf(1.0 / D as f64);
     let old = p.cell.clone();
     let len = old.lengths() * s;
     let tilts: Vec<f64> = match D {
