@@ -8,6 +8,7 @@ use serde::Serialize;
 
 use crate::app::input::{InputArgs, Loaded};
 use crate::packing::Packing;
+use crate::plot::{Chart, Series, Style};
 use crate::sq::{
     dims, human_bytes, parse_bytes, Binning, Method, SqResult, StructureFactor, Weights,
 };
@@ -86,29 +87,11 @@ pub struct Args {
     pub max_memory: u64,
 }
 
-/// The per-atom rattler flags of a loaded frame: the first extra column whose name contains
-/// "ratt" (case-insensitive), as `(name, is_rattler)`. Fails on a value that is not finite.
+/// The per-atom rattler flags of a loaded frame ([`crate::contacts::rattler_column`]), with
+/// the file named in an error.
 pub fn rattler_flags(loaded: &Loaded) -> anyhow::Result<Option<(String, Vec<bool>)>> {
-    let Some((name, col)) = loaded
-        .extra
-        .iter()
-        .find(|(n, _)| n.to_ascii_lowercase().contains("ratt"))
-    else {
-        return Ok(None);
-    };
-    if let Some(i) = col.iter().position(|v| !v.is_finite()) {
-        anyhow::bail!(
-            "{}: rattler flag column {name} has the non-finite value {} at atom {} (row {} of the frame)",
-            loaded.source.display(),
-            col[i],
-            i + 1,
-            i + 1
-        );
-    }
-    Ok(Some((
-        name.clone(),
-        col.iter().map(|&v| v != 0.0).collect(),
-    )))
+    crate::contacts::rattler_column(&loaded.extra)
+        .with_context(|| loaded.source.display().to_string())
 }
 
 #[derive(Serialize)]
@@ -259,7 +242,7 @@ fn run_dim<const D: usize>(
             p.len(),
             args.method
         );
-        res.chart(&title).save(path)?;
+        sq_chart(&res, &title).save(path)?;
     }
     if args.json {
         crate::app::print_json(&Summary {
@@ -287,4 +270,15 @@ fn run_dim<const D: usize>(
         );
     }
     Ok(())
+}
+
+/// A log–log chart of S(q) with standard errors (bins with S > 0).
+fn sq_chart(res: &SqResult, title: &str) -> Chart {
+    let mut c = Chart::new(title, "q", "S(q)").log_log();
+    let keep: Vec<_> = res.bins.iter().filter(|b| b.s > 0.0).collect();
+    let x = keep.iter().map(|b| b.q).collect();
+    let y = keep.iter().map(|b| b.s).collect();
+    let e = keep.iter().map(|b| b.s_err.unwrap_or(0.0)).collect();
+    c.push(Series::new(format!("S(q), {}", res.method), x, y, Style::Points).with_err(e));
+    c
 }

@@ -13,11 +13,11 @@
 //! end. Cost `O(N · #vectors)`: the reference, and the method of choice for a few hundred
 //! vectors per shell (with seeded subsampling, see [`super::StructureFactor::max_per_bin`]).
 
-use indicatif::ProgressBar;
 use rayon::prelude::*;
 use rustfft::num_complex::Complex64;
 
 use crate::cell::Vector;
+use crate::progress::Progress;
 
 /// Particles per block (one phase table per block and axis).
 const BLOCK: usize = 256;
@@ -31,7 +31,7 @@ pub fn rho<const D: usize>(
     s: &[Vector<D>],
     b: Option<&[f64]>,
     ns: &[[i64; D]],
-    progress: Option<&ProgressBar>,
+    progress: Option<&dyn Progress>,
 ) -> Vec<Complex64> {
     if let Some(b) = b {
         assert_eq!(b.len(), s.len());

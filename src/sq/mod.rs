@@ -41,7 +41,7 @@ use serde::Serialize;
 use crate::cell::{Cell, Vector};
 use crate::error::{Error, Result};
 use crate::packing::Packing;
-use crate::plot::{Chart, Series, Style};
+use crate::progress::Progress;
 
 pub use binning::{Binning, SqBin};
 pub use lattice::QLattice;
@@ -253,17 +253,6 @@ impl SqResult {
     pub fn write_csv(&self, path: &std::path::Path) -> Result<()> {
         let text = self.to_csv();
         crate::output::write_atomic(path, |w| std::io::Write::write_all(w, text.as_bytes()))
-    }
-
-    /// A log–log chart of S(q) with standard errors.
-    pub fn chart(&self, title: &str) -> Chart {
-        let mut c = Chart::new(title, "q", "S(q)").log_log();
-        let keep: Vec<&SqBin> = self.bins.iter().filter(|b| b.s > 0.0).collect();
-        let x = keep.iter().map(|b| b.q).collect();
-        let y = keep.iter().map(|b| b.s).collect();
-        let e = keep.iter().map(|b| b.s_err.unwrap_or(0.0)).collect();
-        c.push(Series::new(format!("S(q), {}", self.method), x, y, Style::Points).with_err(e));
-        c
     }
 }
 
@@ -678,7 +667,7 @@ impl StructureFactor {
             pb.set_prefix(format!("{} vectors", ns.len()));
             pb
         });
-        let rho = direct::rho(s, b, &ns, pb.as_ref());
+        let rho = direct::rho(s, b, &ns, pb.as_ref().map(|p| p as &dyn Progress));
         if let Some(pb) = pb {
             pb.finish_and_clear();
         }

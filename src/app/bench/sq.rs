@@ -196,7 +196,7 @@ fn run_dim<const D: usize>(args: &Args) -> anyhow::Result<()> {
         let pb = crate::progress::bar(s.len() as u64, "direct");
         let t = Instant::now();
         let c0 = cpu_seconds();
-        let rho = direct::rho(&s, None, &ns, Some(&pb));
+        let rho = direct::rho(&s, None, &ns, Some(&pb as &dyn crate::progress::Progress));
         let direct_s = t.elapsed().as_secs_f64();
         let direct_cpu_s = c0.zip(cpu_seconds()).map(|(a, b)| b - a);
         pb.finish_and_clear();
