@@ -6,7 +6,7 @@
 //! cell, so 2d and 3d come from one code path. Every number a run depends on comes from
 //! [`JamParams`], the same struct the native engine reads.
 //!
-//! What the decks must get right, learned by running both builds (DESIGN §4):
+//! What the decks must get right, learned by running both builds:
 //! * 2021: `fix deform` variable styles are relative to the box at the start of each `run`, so
 //!   the start-of-run lengths and tilts are captured in equal-style variables right before `run`;
 //!   `fix ave/time 1 1 1 c_P[*]` forces the virial to be tallied every step; no `min`/`max` of
@@ -141,14 +141,33 @@ impl DeckSpec {
         Ok(())
     }
 
-    /// Renders the deck text.
+    /// Renders the deck text: the template of the target with its placeholders filled.
     pub fn render(&self) -> Result<String> {
         self.validate()?;
+        let mut subs = self.protocol_subs();
+        subs.extend(self.neighbor_subs());
+        subs.extend(dimension_subs(self.params.dim));
+        subs.extend(tensor_subs(self.params.dim));
+        subs.extend(trajectory_subs(self.params.dump_every));
+        let template = match self.target {
+            Target::Lammps2021 => {
+                subs.extend(controller_2021(self.params.dim));
+                TEMPLATE_2021
+            }
+            Target::Lammps2024 => {
+                subs.extend(deform_2024(self.params.dim));
+                subs.extend(ke_test_2024(self.params.halt_ke));
+                TEMPLATE_2024
+            }
+        };
+        fill(template, &subs)
+    }
+
+    /// File names and the protocol's numbers.
+    fn protocol_subs(&self) -> Subs {
         let p = &self.params;
         let d = p.dim;
-        let diag = diagonal(d);
-        let tilt = tilts(d);
-        let mut subs: Vec<(&str, String)> = vec![
+        vec![
             ("PARTICLES", if d == 2 { "disks" } else { "spheres" }.into()),
             ("DIM", d.to_string()),
             ("DATA", self.data.clone()),
@@ -174,205 +193,268 @@ impl DeckSpec {
             ("THERMO_EVERY", p.thermo_every.to_string()),
             ("HALT_EVERY", p.halt_every.to_string()),
             ("ZMIN", p.zmin().to_string()),
-        ];
+        ]
+    }
+
+    /// The neighbor style: size-aware collections with the diameter bounds, or one bin grid.
+    fn neighbor_subs(&self) -> Subs {
         match self.neighbor {
             NeighborStyle::Multi => {
                 let b = collection_bounds(self.d_min, self.d_max);
                 let list: Vec<String> = b.iter().map(|&x| num(x)).collect();
-                subs.push(("NEIGHBOR", "multi".into()));
-                subs.push((
-                    "NEIGH_MODIFY",
-                    format!(
-                        "neigh_modify    delay 0 every 1 check yes collection/interval {} {}   # diameter bounds",
-                        b.len(),
-                        list.join(" ")
+                vec![
+                    ("NEIGHBOR", "multi".into()),
+                    (
+                        "NEIGH_MODIFY",
+                        format!(
+                            "neigh_modify    delay 0 every 1 check yes collection/interval {} {}   # diameter bounds",
+                            b.len(),
+                            list.join(" ")
+                        ),
                     ),
-                ));
-                subs.push((
-                    "COMM_MODIFY",
-                    "comm_modify     mode multi vel yes reduce/multi".into(),
-                ));
+                    (
+                        "COMM_MODIFY",
+                        "comm_modify     mode multi vel yes reduce/multi".into(),
+                    ),
+                ]
             }
-            NeighborStyle::Bin => {
-                subs.push(("NEIGHBOR", "bin".into()));
-                subs.push((
+            NeighborStyle::Bin => vec![
+                ("NEIGHBOR", "bin".into()),
+                (
                     "NEIGH_MODIFY",
                     "neigh_modify    delay 0 every 1 check yes".into(),
-                ));
-                subs.push(("COMM_MODIFY", "comm_modify     vel yes".into()));
-            }
+                ),
+                ("COMM_MODIFY", "comm_modify     vel yes".into()),
+            ],
         }
-        subs.push((
-            "PHI",
-            if d == 2 {
-                "variable        pv atom PI*c_rad*c_rad\ncompute         vsum all reduce sum v_pv\n\
-                 variable        phi equal c_vsum/(lx*ly)"
-                    .into()
-            } else {
-                "variable        pv atom 4.0/3.0*PI*c_rad*c_rad*c_rad\ncompute         vsum all reduce sum v_pv\n\
-                 variable        phi equal c_vsum/vol"
-                    .into()
-            },
-        ));
-        subs.push((
-            "INTEGRATE",
-            if d == 2 {
-                "fix             nve all nve/sphere disc   # 'disc': 2d moment of inertia (rotations stay inert)\n\
-                 fix             e2d all enforce2d"
-                    .into()
-            } else {
-                "fix             nve all nve/sphere        # rotations stay inert: no friction, no torque".into()
-            },
-        ));
-        let okp: Vec<String> = diag
-            .iter()
-            .map(|(_, k)| format!("(abs(c_P[{k}]/v_pa-1)<v_tolp)"))
-            .chain(
-                tilt.iter()
-                    .map(|(_, k, _)| format!("(abs(c_P[{k}]/v_pa)<v_tolp)")),
-            )
-            .collect();
-        subs.push(("OKP", okp.join("&&")));
-        let pcols: Vec<String> = diag
-            .iter()
-            .map(|(_, k)| format!("c_P[{k}]"))
-            .chain(tilt.iter().map(|(_, k, _)| format!("c_P[{k}]")))
-            .collect();
-        subs.push(("THERMO_P", pcols.join(" ")));
-        let boxcols: Vec<String> = diag
-            .iter()
-            .map(|(a, _)| format!("l{a}"))
-            .chain(tilt.iter().map(|(t, _, _)| t.to_string()))
-            .collect();
-        subs.push(("THERMO_BOX", boxcols.join(" ")));
-        let names = ["xx", "yy", "zz", "xy", "xz", "yz"];
-        let finalp: Vec<String> = diag
-            .iter()
-            .map(|(_, k)| *k)
-            .chain(tilt.iter().map(|(_, k, _)| *k))
-            .map(|k| format!("P{} $(c_P[{k}]:%.10e)", names[k - 1]))
-            .collect();
-        subs.push(("FINAL_P", finalp.join(" ")));
-        let finalbox: Vec<String> = boxcols
-            .iter()
-            .map(|c| format!("{c} $({c}:%.12f)"))
-            .collect();
-        subs.push(("FINAL_BOX", finalbox.join(" ")));
-        if p.dump_every > 0 {
-            subs.push((
+    }
+}
+
+/// The throughput reference deck: `steps` steps of the protocol's force law (`gran/hooke`,
+/// `k_n`, `γ_n`), integrator (`nve/sphere`, `enforce2d` in 2d), skin and Δt in a fixed box with
+/// `neighbor multi` collections for diameters `d_min … d_max`, reading `in.data`. It is what the
+/// native engine's fixed-box runs are timed against (`powerjam bench dem --lammps`).
+pub fn fixed_box_deck(params: &JamParams, d_min: f64, d_max: f64, steps: u64) -> String {
+    let b: Vec<String> = collection_bounds(d_min, d_max)
+        .iter()
+        .map(|&x| num(x))
+        .collect();
+    format!(
+        "units lj\natom_style sphere\ndimension {}\nboundary p p p\nread_data in.data\n\
+         neighbor {} multi\nneigh_modify delay 0 every 1 check yes collection/interval {} {}\n\
+         comm_modify mode multi vel yes reduce/multi\n\
+         pair_style gran/hooke {} 0.0 {} 0.0 0.0 0\npair_coeff * *\ntimestep {}\n\
+         fix 1 all nve/sphere{}\nthermo {steps}\nrun {steps}\n",
+        params.dim,
+        num(params.skin),
+        b.len(),
+        b.join(" "),
+        num(params.kn),
+        num(params.gamma_n),
+        num(params.dt),
+        if params.dim == 2 {
+            " disc\nfix 2 all enforce2d"
+        } else {
+            ""
+        },
+    )
+}
+
+/// Placeholder name and its text.
+type Subs = Vec<(&'static str, String)>;
+
+/// What differs between disks and spheres: the packing-fraction variable and the integrator.
+fn dimension_subs(d: usize) -> Subs {
+    let phi = if d == 2 {
+        "variable        pv atom PI*c_rad*c_rad\ncompute         vsum all reduce sum v_pv\n\
+         variable        phi equal c_vsum/(lx*ly)"
+    } else {
+        "variable        pv atom 4.0/3.0*PI*c_rad*c_rad*c_rad\ncompute         vsum all reduce sum v_pv\n\
+         variable        phi equal c_vsum/vol"
+    };
+    let integrate = if d == 2 {
+        "fix             nve all nve/sphere disc   # 'disc': 2d moment of inertia (rotations stay inert)\n\
+         fix             e2d all enforce2d"
+    } else {
+        "fix             nve all nve/sphere        # rotations stay inert: no friction, no torque"
+    };
+    vec![("PHI", phi.into()), ("INTEGRATE", integrate.into())]
+}
+
+/// The pressure-tensor components of the dimension: the halt test, the thermo columns and the
+/// final report.
+fn tensor_subs(d: usize) -> Subs {
+    let diag = diagonal(d);
+    let tilt = tilts(d);
+    let okp: Vec<String> = diag
+        .iter()
+        .map(|(_, k)| format!("(abs(c_P[{k}]/v_pa-1)<v_tolp)"))
+        .chain(
+            tilt.iter()
+                .map(|(_, k, _)| format!("(abs(c_P[{k}]/v_pa)<v_tolp)")),
+        )
+        .collect();
+    let pcols: Vec<String> = diag
+        .iter()
+        .map(|(_, k)| format!("c_P[{k}]"))
+        .chain(tilt.iter().map(|(_, k, _)| format!("c_P[{k}]")))
+        .collect();
+    let boxcols: Vec<String> = diag
+        .iter()
+        .map(|(a, _)| format!("l{a}"))
+        .chain(tilt.iter().map(|(t, _, _)| t.to_string()))
+        .collect();
+    let names = ["xx", "yy", "zz", "xy", "xz", "yz"];
+    let finalp: Vec<String> = diag
+        .iter()
+        .map(|(_, k)| *k)
+        .chain(tilt.iter().map(|(_, k, _)| *k))
+        .map(|k| format!("P{} $(c_P[{k}]:%.10e)", names[k - 1]))
+        .collect();
+    let finalbox: Vec<String> = boxcols
+        .iter()
+        .map(|c| format!("{c} $({c}:%.12f)"))
+        .collect();
+    vec![
+        ("OKP", okp.join("&&")),
+        ("THERMO_P", pcols.join(" ")),
+        ("THERMO_BOX", boxcols.join(" ")),
+        ("FINAL_P", finalp.join(" ")),
+        ("FINAL_BOX", finalbox.join(" ")),
+    ]
+}
+
+/// The trajectory dump, when one is asked for.
+fn trajectory_subs(dump_every: u64) -> Subs {
+    if dump_every > 0 {
+        vec![
+            (
                 "TRAJECTORY",
                 format!(
-                    "dump            traj all custom {} ${{out}}.traj.dump id type diameter x y z vx vy vz\n\
-                     dump_modify     traj format float %.16g\n",
-                    p.dump_every
+                    "dump            traj all custom {dump_every} ${{out}}.traj.dump id type diameter x y z vx vy vz\n\
+                     dump_modify     traj format float %.16g\n"
                 ),
-            ));
-            subs.push(("TRAJECTORY_OFF", "undump          traj\n".into()));
-        } else {
-            subs.push(("TRAJECTORY", String::new()));
-            subs.push(("TRAJECTORY_OFF", String::new()));
-        }
-
-        let template = match self.target {
-            Target::Lammps2021 => {
-                let mut ctl = Vec::new();
-                for (a, k) in &diag {
-                    ctl.push(format!(
-                        "variable        e{a}  equal 0.5*(abs((c_P[{k}]-v_pa)*v_g+v_rmax)-abs((c_P[{k}]-v_pa)*v_g-v_rmax))"
-                    ));
-                }
-                for (t, k, _) in &tilt {
-                    ctl.push(format!(
-                        "variable        e{t} equal 0.5*(abs(c_P[{k}]*v_g+v_rmax)-abs(c_P[{k}]*v_g-v_rmax))"
-                    ));
-                }
-                ctl.push(
-                    "# length and tilt velocities (a tilt rate uses the length it leans on)".into(),
-                );
-                for (a, _) in &diag {
-                    ctl.push(format!("variable        r{a}  equal l{a}*v_e{a}"));
-                }
-                for (t, _, l) in &tilt {
-                    ctl.push(format!("variable        r{t} equal {l}*v_e{t}"));
-                }
-                subs.push(("CONTROLLER", ctl.join("\n")));
-                let mut start = Vec::new();
-                for (a, _) in &diag {
-                    start.push(format!("variable        l{a}0 equal $(l{a})"));
-                }
-                for (t, _, _) in &tilt {
-                    start.push(format!("variable        {t}0 equal $({t})"));
-                }
-                for (a, _) in &diag {
-                    start.push(format!(
-                        "variable        dl{a} equal l{a}-v_l{a}0+dt*v_r{a}"
-                    ));
-                }
-                for (t, _, _) in &tilt {
-                    start.push(format!("variable        d{t} equal {t}-v_{t}0+dt*v_r{t}"));
-                }
-                subs.push(("RUN_START", start.join("\n")));
-                let args: Vec<String> = diag
-                    .iter()
-                    .map(|(a, _)| format!("{a} variable v_dl{a} v_r{a}"))
-                    .chain(
-                        tilt.iter()
-                            .map(|(t, _, _)| format!("{t} variable v_d{t} v_r{t}")),
-                    )
-                    .collect();
-                subs.push(("DEFORM_ARGS", args.join(" ")));
-                TEMPLATE_2021
-            }
-            Target::Lammps2024 => {
-                let args: Vec<String> = diag
-                    .iter()
-                    .map(|(a, _)| format!("{a} pressure ${{pa}} ${{gain}}"))
-                    .chain(
-                        tilt.iter()
-                            .map(|(t, _, _)| format!("{t} pressure 0.0 ${{gain}}")),
-                    )
-                    .collect();
-                subs.push(("DEFORM_ARGS", args.join(" ")));
-                match p.halt_ke {
-                    HaltKe::All => {
-                        subs.push((
-                            "KE_TEST",
-                            "variable        done equal v_okp&&(v_keatom<v_tolke)".into(),
-                        ));
-                        subs.push(("THERMO_KE_EXTRA", String::new()));
-                        subs.push(("FINAL_KE_EXTRA", String::new()));
-                    }
-                    HaltKe::Backbone => {
-                        subs.push((
-                            "KE_TEST",
-                            "# KE per particle of the rigid backbone only: rattlers are re-identified at each check\n\
-                             compute         rh all rattlers/atom radius ${zmin} 1000\n\
-                             compute         kea all ke/atom\n\
-                             variable        kebb atom c_kea*(1-c_rh)\n\
-                             compute         kebbsum all reduce sum v_kebb\n\
-                             variable        kebbN equal c_kebbsum/(0.5*(atoms-c_rh+1+abs(atoms-c_rh-1)))   # /max(N-Nr,1)\n\
-                             variable        done equal v_okp&&(v_kebbN<v_tolke)&&(c_rh<atoms)"
-                                .into(),
-                        ));
-                        subs.push(("THERMO_KE_EXTRA", "v_kebbN c_rh ".into()));
-                        subs.push(("FINAL_KE_EXTRA", "backbone-KE/N $(v_kebbN:%.6e) ".into()));
-                    }
-                }
-                TEMPLATE_2024
-            }
-        };
-        let mut text = template.to_string();
-        for (k, v) in &subs {
-            text = text.replace(&format!("@{k}@"), v);
-        }
-        if let Some(pos) = text.find('@') {
-            let tail: String = text[pos..].chars().take(30).collect();
-            return Err(Error::Param(format!(
-                "deck template has an unfilled placeholder near {tail:?}"
-            )));
-        }
-        Ok(text)
+            ),
+            ("TRAJECTORY_OFF", "undump          traj\n".into()),
+        ]
+    } else {
+        vec![
+            ("TRAJECTORY", String::new()),
+            ("TRAJECTORY_OFF", String::new()),
+        ]
     }
+}
+
+/// LAMMPS 2021's barostat: clamped strain rates from the pressure error, as `fix deform`
+/// variables relative to the box captured at the start of the run (see the module docs).
+fn controller_2021(d: usize) -> Subs {
+    let diag = diagonal(d);
+    let tilt = tilts(d);
+    let mut ctl = Vec::new();
+    for (a, k) in &diag {
+        ctl.push(format!(
+            "variable        e{a}  equal 0.5*(abs((c_P[{k}]-v_pa)*v_g+v_rmax)-abs((c_P[{k}]-v_pa)*v_g-v_rmax))"
+        ));
+    }
+    for (t, k, _) in &tilt {
+        ctl.push(format!(
+            "variable        e{t} equal 0.5*(abs(c_P[{k}]*v_g+v_rmax)-abs(c_P[{k}]*v_g-v_rmax))"
+        ));
+    }
+    ctl.push("# length and tilt velocities (a tilt rate uses the length it leans on)".into());
+    for (a, _) in &diag {
+        ctl.push(format!("variable        r{a}  equal l{a}*v_e{a}"));
+    }
+    for (t, _, l) in &tilt {
+        ctl.push(format!("variable        r{t} equal {l}*v_e{t}"));
+    }
+    let mut start = Vec::new();
+    for (a, _) in &diag {
+        start.push(format!("variable        l{a}0 equal $(l{a})"));
+    }
+    for (t, _, _) in &tilt {
+        start.push(format!("variable        {t}0 equal $({t})"));
+    }
+    for (a, _) in &diag {
+        start.push(format!(
+            "variable        dl{a} equal l{a}-v_l{a}0+dt*v_r{a}"
+        ));
+    }
+    for (t, _, _) in &tilt {
+        start.push(format!("variable        d{t} equal {t}-v_{t}0+dt*v_r{t}"));
+    }
+    let args: Vec<String> = diag
+        .iter()
+        .map(|(a, _)| format!("{a} variable v_dl{a} v_r{a}"))
+        .chain(
+            tilt.iter()
+                .map(|(t, _, _)| format!("{t} variable v_d{t} v_r{t}")),
+        )
+        .collect();
+    vec![
+        ("CONTROLLER", ctl.join("\n")),
+        ("RUN_START", start.join("\n")),
+        ("DEFORM_ARGS", args.join(" ")),
+    ]
+}
+
+/// LAMMPS 2024's barostat: `fix deform/pressure` on every component.
+fn deform_2024(d: usize) -> Subs {
+    let args: Vec<String> = diagonal(d)
+        .iter()
+        .map(|(a, _)| format!("{a} pressure ${{pa}} ${{gain}}"))
+        .chain(
+            tilts(d)
+                .iter()
+                .map(|(t, _, _)| format!("{t} pressure 0.0 ${{gain}}")),
+        )
+        .collect();
+    vec![("DEFORM_ARGS", args.join(" "))]
+}
+
+/// LAMMPS 2024's kinetic-energy halt test: of all particles, or of the rigid backbone only
+/// (rattlers re-identified at each check).
+fn ke_test_2024(halt_ke: HaltKe) -> Subs {
+    match halt_ke {
+        HaltKe::All => vec![
+            (
+                "KE_TEST",
+                "variable        done equal v_okp&&(v_keatom<v_tolke)".into(),
+            ),
+            ("THERMO_KE_EXTRA", String::new()),
+            ("FINAL_KE_EXTRA", String::new()),
+        ],
+        HaltKe::Backbone => vec![
+            (
+                "KE_TEST",
+                "# KE per particle of the rigid backbone only: rattlers are re-identified at each check\n\
+                 compute         rh all rattlers/atom radius ${zmin} 1000\n\
+                 compute         kea all ke/atom\n\
+                 variable        kebb atom c_kea*(1-c_rh)\n\
+                 compute         kebbsum all reduce sum v_kebb\n\
+                 variable        kebbN equal c_kebbsum/(0.5*(atoms-c_rh+1+abs(atoms-c_rh-1)))   # /max(N-Nr,1)\n\
+                 variable        done equal v_okp&&(v_kebbN<v_tolke)&&(c_rh<atoms)"
+                    .into(),
+            ),
+            ("THERMO_KE_EXTRA", "v_kebbN c_rh ".into()),
+            ("FINAL_KE_EXTRA", "backbone-KE/N $(v_kebbN:%.6e) ".into()),
+        ],
+    }
+}
+
+/// `template` with every `@NAME@` replaced; a placeholder left over is an error.
+fn fill(template: &str, subs: &[(&str, String)]) -> Result<String> {
+    let mut text = template.to_string();
+    for (k, v) in subs {
+        text = text.replace(&format!("@{k}@"), v);
+    }
+    if let Some(pos) = text.find('@') {
+        let tail: String = text[pos..].chars().take(30).collect();
+        return Err(Error::Param(format!(
+            "deck template has an unfilled placeholder near {tail:?}"
+        )));
+    }
+    Ok(text)
 }
 
 #[cfg(test)]
@@ -451,5 +533,23 @@ mod tests {
         let mut s = spec(Target::Lammps2021, 2);
         s.data = "my file.data".into();
         assert!(s.render().is_err());
+    }
+
+    #[test]
+    fn fixed_box_deck_runs_the_protocol_force_law_without_a_barostat() {
+        let p = JamParams::paper(2, 1e-4);
+        let t = fixed_box_deck(&p, 1.0, 50.0, 2000);
+        assert!(t.contains("dimension 2\n") && t.contains("fix 2 all enforce2d"));
+        assert!(t.contains(&format!(
+            "pair_style gran/hooke {} 0.0 {} 0.0 0.0 0",
+            num(p.kn),
+            num(p.gamma_n)
+        )));
+        assert!(t.contains("thermo 2000\nrun 2000\n"));
+        let n = collection_bounds(1.0, 50.0).len();
+        assert!(t.contains(&format!("collection/interval {n} ")));
+        assert!(!t.contains("deform") && !t.contains('@'));
+        let t3 = fixed_box_deck(&JamParams::paper(3, 1e-4), 1.0, 5.0, 10);
+        assert!(t3.contains("dimension 3\n") && !t3.contains("enforce2d"));
     }
 }

@@ -3,7 +3,8 @@
 //! time, with the instability edge).
 //!
 //! Throughput: the native engine runs `--steps` steps with a fixed box (LAMMPS's reference
-//! setting in DESIGN §4: `gran/hooke`, `nve/sphere`, `neighbor multi`) at each `--threads`
+//! setting, [`crate::lammps::deck::fixed_box_deck`]: `gran/hooke`, `nve/sphere`, `neighbor
+//! multi`) at each `--threads`
 //! count, and again with the deform-pressure barostat to show what box control costs; with
 //! `--lammps` Debian's `lmp` (one MPI rank) runs the same steps, interleaved so that machine noise
 //! hits both. Figures are particle-steps per second and each engine's time split.
@@ -16,7 +17,8 @@ use serde::Serialize;
 
 use crate::app::input::InputArgs;
 use crate::dem::{BarostatKind, Engine, EngineOptions};
-use crate::lammps::deck::collection_bounds;
+use crate::lammps::deck::fixed_box_deck;
+use crate::lammps::log::parse_timing;
 use crate::lammps::runner::{Lammps, Target};
 use crate::packing::{AnyPacking, Packing};
 use crate::plot::{Chart, Series, Style};
@@ -159,63 +161,16 @@ fn lammps<const D: usize>(
     crate::lammps::data::write_data(&dir.path().join("in.data"), pk, "powerjam bench dem")?;
     let dmin = pk.diameters.iter().cloned().fold(f64::INFINITY, f64::min);
     let dmax = pk.diameters.iter().cloned().fold(0.0, f64::max);
-    let b: Vec<String> = collection_bounds(dmin, dmax)
-        .iter()
-        .map(|&x| crate::output::fmt_f64(x))
-        .collect();
-    let f = crate::output::fmt_f64;
-    let deck = format!(
-        "units lj\natom_style sphere\ndimension {D}\nboundary p p p\nread_data in.data\n\
-         neighbor {} multi\nneigh_modify delay 0 every 1 check yes collection/interval {} {}\n\
-         comm_modify mode multi vel yes reduce/multi\n\
-         pair_style gran/hooke {} 0.0 {} 0.0 0.0 0\npair_coeff * *\ntimestep {}\n\
-         fix 1 all nve/sphere{}\nthermo {}\nrun {}\n",
-        f(prm.skin),
-        b.len(),
-        b.join(" "),
-        f(prm.kn),
-        f(prm.gamma_n),
-        f(prm.dt),
-        if D == 2 {
-            " disc\nfix 2 all enforce2d"
-        } else {
-            ""
-        },
-        prm.max_steps,
-        prm.max_steps
-    );
+    let deck = fixed_box_deck(prm, dmin, dmax, prm.max_steps);
     let out = lmp.run(&deck, dir.path(), &[], 1)?;
-    let loop_line = out
-        .log
-        .lines()
-        .find(|l| l.starts_with("Loop time of"))
-        .context("LAMMPS printed no loop time")?;
-    let secs: f64 = loop_line
-        .split_whitespace()
-        .nth(3)
-        .and_then(|s| s.parse().ok())
-        .context("unreadable loop time")?;
-    // "98.5% CPU use with 1 MPI tasks x 1 OpenMP threads"
-    let cpu_pct: f64 = out
-        .log
-        .lines()
-        .find(|l| l.contains("% CPU use with"))
-        .and_then(|l| l.split('%').next())
-        .and_then(|v| v.trim().parse().ok())
-        .unwrap_or(100.0);
-    let cpu = secs * cpu_pct / 100.0;
-    // MPI task timing breakdown: "Pair    | min | avg | max | %varavg | %total"
-    let mut split = Vec::new();
-    for l in out.log.lines() {
-        let cols: Vec<&str> = l.split('|').map(|s| s.trim()).collect();
-        if cols.len() == 6 {
-            if let (Ok(avg), true) = (cols[2].parse::<f64>(), !cols[0].is_empty()) {
-                if ["Pair", "Neigh", "Comm", "Modify", "Output", "Other"].contains(&cols[0]) {
-                    split.push((cols[0].to_lowercase(), avg / secs));
-                }
-            }
-        }
-    }
+    let timing = parse_timing(&out.log).context("LAMMPS printed no loop time")?;
+    let secs = timing.loop_seconds;
+    let cpu = secs * timing.cpu_percent.unwrap_or(100.0) / 100.0;
+    let split = timing
+        .sections
+        .iter()
+        .map(|(name, avg)| (name.to_lowercase(), avg / secs))
+        .collect();
     Ok(EngineRun {
         engine: format!("lammps {}", lmp.version),
         threads: 1,
@@ -303,7 +258,7 @@ fn go<const D: usize>(args: &Args, pk: Packing<D>) -> anyhow::Result<()> {
         dim: D,
         particles: pk.len(),
         lambda,
-        phi: pk.packing_fraction(),
+        phi: pk.rho(),
         steps: args.steps,
         skin: args.skin,
         runs,
