@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Native DEM engine vs Debian LAMMPS (lmp, 1 MPI rank, neighbor multi): same data file, same
-# steps, same skin, fixed box (DESIGN §4's reference setting), interleaved in one process.
+# steps, same skin, fixed box (the reference setting of lammps::deck::fixed_box_deck: gran/hooke,
+# nve/sphere, neighbor multi), interleaved in one process.
 # Prepares two near-jamming packings of N = 20,000 (3d λ = 10, β = 3.3; 2d λ = 50, β = 2.5) with
 # the native engine, then times both engines, and draws the Δt chart.
 # Usage: scripts/bench_dem.sh [WORKDIR]   (needs `lmp` on PATH; ~10 minutes on 2 cores)
