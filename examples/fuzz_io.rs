@@ -9,6 +9,7 @@
 //!   * the dump reader: every frame, its coordinates, its packing in 2d and 3d, and a
 //!     write → read round trip that must reproduce the packing exactly;
 //!   * the data reader: parse in 2d/3d/detected, and a write → read round trip.
+//!
 //! A panic (caught, saved as `panic-*`), a round-trip mismatch (`mismatch-*`) or an input that
 //! runs longer than `--timeout-ms` (a watchdog thread saves it as `hang-*` and aborts) is a
 //! finding. Inputs whose outcome (the error message with its numbers and quotes blanked) was

@@ -116,13 +116,17 @@ fn jam_to_halt<const D: usize>(
     assert_eq!(q.len(), p.len());
     let phi = get(&v, "phi");
     assert!(
-        (q.packing_fraction() - phi).abs() < 1e-8,
+        (q.rho() - phi).abs() < 1e-8,
         "φ {} vs LAMMPS {phi}",
-        q.packing_fraction()
+        q.rho()
     );
     assert!(dir.join("jam.dump").is_file());
     v
 }
+
+/// What LAMMPS must report for a written data file: N, the cell line, (id, diameter, mass) of
+/// a few atoms, the lengths and the tilts.
+type Expected = (usize, String, Vec<(u64, f64, f64)>, Vec<f64>, Vec<f64>);
 
 #[test]
 fn debian_lammps_reads_our_files_with_the_same_n_box_and_masses() {
@@ -131,13 +135,7 @@ fn debian_lammps_reads_our_files_with_the_same_n_box_and_masses() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("in.data");
         // a tilted cell with a non-zero origin, and velocities
-        let (n, cell_line, masses_expected, lengths, tilts): (
-            usize,
-            String,
-            Vec<(u64, f64, f64)>,
-            Vec<f64>,
-            Vec<f64>,
-        ) = if dim == 3 {
+        let (n, cell_line, masses_expected, lengths, tilts): Expected = if dim == 3 {
             let mut p = packing::<3>(3.3, 6.0, 120, 5, 0.1, 7);
             let l = p.cell.lengths();
             p.cell = powerjam::Cell::new(
@@ -241,7 +239,8 @@ fn deck_2021_jams_300_spheres_to_the_halt() {
         dir.path(),
     );
     let phi = get(&v, "phi");
-    // jammed frictionless polydisperse spheres near p = 0: φ ≈ 0.64–0.68 (DESIGN: 0.664–0.670 at λ = 3)
+    // jammed frictionless polydisperse spheres near p = 0: φ ≈ 0.64–0.68 (random close packing
+    // of monodisperse spheres is 0.64; a narrow size spread packs slightly denser)
     assert!((0.63..0.70).contains(&phi), "φ = {phi}");
 }
 

@@ -1,11 +1,14 @@
-//! The paper's Table 1 from the particle-count rule and the mean particle volume (DESIGN §2).
+//! The paper's Table 1 from the particle-count rule and the mean particle volume (the N rule,
+//! docs/ARCHITECTURE.md).
 //!
-//! For every row, N = ⌈m·n_big/P_big⌉ with the row's multiplier m = round(N·P_big/n_big)
-//! reproduces the table's N within 1.5 %, and L/λσ = (N⟨v⟩/ρ)^{1/d}/λ reproduces its column
-//! within 0.05 — except the 2d β = 2.5, λ = 200 row, whose N implies m = 2.84 (not an integer:
-//! m = 3 gives +5.6 %) and whose L/λσ is off by 0.07 at the printed ρ = 0.950 (ρ ≈ 0.952 would
-//! match). That row is checked to be the single, quantified exception, so a regression in the
-//! formulas cannot hide behind it.
+//! The rule's inputs are the paper's (d, β, λ, ρ) and a representativity multiplier `m` per
+//! row; its outputs are N = ⌈m·n_big/P_big⌉ (n_big = 10 in 3d, 50 in 2d, P_big = P(D > 0.95λ))
+//! and L/λσ = (N⟨v⟩/ρ)^{1/d}/λ. The multipliers are fixed inputs below, not derived from the
+//! table, so both outputs are checked against the paper's N and L/λσ columns independently:
+//! N within 1.5 % and L/λσ, computed from the rule's own N, within 1 % (the column is printed
+//! to three digits). The 2d β = 2.5, λ = 200 row is the one exception: its N implies m = 2.84,
+//! and m = 3 gives N +5.6 % and L/λσ +2.9 %; it is checked to be exactly that, so a regression
+//! in the formulas cannot hide behind it.
 
 use powerjam::psd::{default_n_big, PowerLaw};
 
@@ -30,67 +33,68 @@ fn rows() -> Vec<Row> {
         .collect()
 }
 
+/// The representativity multiplier of each row of Table 1, in the table's order.
+const MULTIPLIERS: [f64; 15] = [
+    1.0, 2.0, 3.0, 2.0, 1.0, // 2d
+    8.0, 3.0, 1.0, 1.0, 5.0, 1.0, 14.0, 1.0, 1.0, 1.0, // 3d
+];
+
 fn is_known_outlier(r: &Row) -> bool {
     r.d == 2 && r.beta == 2.5 && r.lambda == 200.0
 }
 
+/// N and L/λσ of row `r` by the rule, from its multiplier.
+fn by_rule(r: &Row, m: f64) -> (usize, f64) {
+    let law = PowerLaw::new(r.beta, r.lambda).unwrap();
+    let n = law.particle_count(default_n_big(r.d), m).unwrap();
+    (n, law.box_length(r.d, n, r.rho) / r.lambda)
+}
+
 #[test]
-fn particle_counts_reproduce_table_1() {
+fn particle_counts_and_cell_sizes_follow_from_the_rule() {
     let rows = rows();
-    assert_eq!(rows.len(), 15);
-    for r in &rows {
-        let law = PowerLaw::new(r.beta, r.lambda).unwrap();
-        let n_big = default_n_big(r.d);
-        let m_exact = r.n as f64 * law.p_big() / n_big as f64;
-        let m = m_exact.round().max(1.0);
-        let n = law.particle_count(n_big, m).unwrap();
-        let rel = (n as f64 - r.n as f64) / r.n as f64;
+    assert_eq!(rows.len(), MULTIPLIERS.len());
+    for (r, &m) in rows.iter().zip(&MULTIPLIERS) {
+        let (n, l) = by_rule(r, m);
+        let dn = (n as f64 - r.n as f64) / r.n as f64;
+        let dl = (l - r.l_over_lambda) / r.l_over_lambda;
         if is_known_outlier(r) {
-            assert!(
-                (m_exact - 2.84).abs() < 0.01,
-                "outlier multiplier {m_exact}"
-            );
-            assert!((rel - 0.0563).abs() < 0.001, "outlier deviation {rel}");
+            assert!((dn - 0.0563).abs() < 0.001, "outlier N deviation {dn}");
+            assert!((dl - 0.029).abs() < 0.002, "outlier L/λσ deviation {dl}");
         } else {
             assert!(
-                rel.abs() < 0.015,
+                dn.abs() < 0.015,
                 "{r:?}: m = {m}, N = {n} ({:+.2} %)",
-                rel * 100.0
+                dn * 100.0
             );
             assert!(
-                (m_exact / m - 1.0).abs() < 0.015,
-                "{r:?}: multiplier {m_exact} is not near an integer"
+                dl.abs() < 0.01,
+                "{r:?}: L/λσ = {l:.3} ({:+.2} %)",
+                dl * 100.0
             );
         }
     }
 }
 
 #[test]
-fn cell_sizes_reproduce_table_1() {
+fn the_outlier_row_sits_between_two_multipliers() {
+    // the paper's N for 2d β = 2.5, λ = 200 lies between the counts of m = 2 and m = 3: no
+    // multiplier reproduces it, which is why it is the single exception above
+    let r = rows().into_iter().find(is_known_outlier).unwrap();
+    let (n2, _) = by_rule(&r, 2.0);
+    let (n3, _) = by_rule(&r, 3.0);
+    assert!(n2 < r.n && r.n < n3, "{n2} < {} < {n3}", r.n);
+}
+
+#[test]
+fn every_row_expects_at_least_n_big_large_particles() {
+    // the rule's guarantee: N · P_big ≥ n_big, i.e. m ≥ 1, in every row of the paper
     for r in rows() {
         let law = PowerLaw::new(r.beta, r.lambda).unwrap();
-        let l = law.box_length(r.d, r.n, r.rho) / r.lambda;
-        let dev = l - r.l_over_lambda;
-        if is_known_outlier(&r) {
-            assert!((dev - 0.071).abs() < 0.005, "outlier L/λσ deviation {dev}");
-        } else {
-            assert!(dev.abs() < 0.05, "{r:?}: L/λσ = {l:.3}");
-        }
+        let expected_big = r.n as f64 * law.p_big();
+        assert!(
+            expected_big >= 0.98 * default_n_big(r.d) as f64,
+            "{r:?}: expects {expected_big:.1} large particles"
+        );
     }
-}
-
-#[test]
-fn multipliers_are_the_design_list() {
-    // DESIGN §2: m = 1, 2, 3, 5, 8, 14 across the table
-    let mut ms: Vec<i64> = rows()
-        .iter()
-        .filter(|r| !is_known_outlier(r))
-        .map(|r| {
-            let law = PowerLaw::new(r.beta, r.lambda).unwrap();
-            (r.n as f64 * law.p_big() / default_n_big(r.d) as f64).round() as i64
-        })
-        .collect();
-    ms.sort();
-    ms.dedup();
-    assert_eq!(ms, vec![1, 2, 3, 5, 8, 14]);
 }
