@@ -9,7 +9,7 @@ use std::path::PathBuf;
 use anyhow::Context;
 
 use crate::app::input::InputArgs;
-use crate::contacts::{ContactNetwork, Hemisphere, PackingStats, Rattlers, DEFAULT_TOLERANCE_SCAN};
+use crate::contacts::{Analysis, PackingStats};
 use crate::packing::Packing;
 
 /// Arguments of `powerjam rattlers`.
@@ -71,36 +71,11 @@ fn analyse<const D: usize>(
     args: &Args,
     timestep: u64,
 ) -> anyhow::Result<PackingStats> {
-    let zmin = args.zmin.unwrap_or(D + 1);
-    anyhow::ensure!(args.size_bins >= 1, "--size-bins must be at least 1");
-    let mut scan: Vec<f64> = DEFAULT_TOLERANCE_SCAN
-        .iter()
-        .copied()
-        .filter(|&t| t >= args.tol)
-        .collect();
-    if !scan.contains(&args.tol) {
-        scan.insert(0, args.tol);
-    }
-    let spin = crate::progress::spinner(&format!("contacts of {} particles", p.len()));
-    let network = ContactNetwork::compute(p, args.tol)?;
-    spin.set_message("peeling rattlers");
-    let rattlers = Rattlers::compute(&network, zmin);
-    spin.finish_and_clear();
-    let mut stats = PackingStats::compute(p, &network, &rattlers, args.size_bins, &scan)?;
-    let hemi = args
-        .hemisphere
-        .then(|| Hemisphere::compute(p, &network, &rattlers));
+    let a = Analysis::compute(p, args.tol, args.zmin, args.size_bins, args.hemisphere)?;
     if let Some(path) = &args.output {
-        let flags: Vec<f64> = rattlers.flags().iter().map(|&r| r as u8 as f64).collect();
-        let contacts: Vec<f64> = network.degrees().iter().map(|&c| c as f64).collect();
-        let mut cols: Vec<(&str, &[f64])> = vec![("rattler", &flags), ("contacts", &contacts)];
-        let one_sided: Vec<f64>;
-        if let Some(h) = &hemi {
-            one_sided = h.fails.iter().map(|&f| f as u8 as f64).collect();
-            cols.push(("one_sided", &one_sided));
-        }
+        let cols = a.columns();
+        let cols: Vec<(&str, &[f64])> = cols.iter().map(|(n, v)| (*n, v.as_slice())).collect();
         crate::lammps::dump::write_dump(path, p, timestep, &cols)?;
     }
-    stats.hemisphere = hemi;
-    Ok(stats)
+    Ok(a.stats)
 }

@@ -45,7 +45,7 @@ pub use hemisphere::{in_closed_hemisphere, Hemisphere};
 pub use network::ContactNetwork;
 pub use rattlers::{rattler_column, rattler_flags, Rattlers};
 pub use size_bins::{rattler_fraction_by_size, SizeBin};
-pub use statistics::{PackingStats, ToleranceRow};
+pub use statistics::{Analysis, PackingStats, ToleranceRow};
 
 /// The overlap tolerances of the sensitivity scan (σ units).
 pub const DEFAULT_TOLERANCE_SCAN: [f64; 3] = [0.0, 1e-12, 1e-9];

@@ -3,8 +3,10 @@
 
 use serde::Serialize;
 
-use super::{rattler_fraction_by_size, ContactNetwork, Hemisphere, Rattlers, SizeBin};
-use crate::error::Result;
+use super::{
+    rattler_fraction_by_size, ContactNetwork, Hemisphere, Rattlers, SizeBin, DEFAULT_TOLERANCE_SCAN,
+};
+use crate::error::{Error, Result};
 use crate::packing::Packing;
 
 /// `φ_R` and contact counts at one overlap tolerance.
@@ -213,6 +215,76 @@ impl PackingStats {
             }
         }
         s
+    }
+}
+
+/// A whole contact analysis of one packing: the network at `tol`, the rattlers at `zmin`
+/// (`None` = `d + 1`), the statistics with `size_bins` diameter bins and the tolerance scan
+/// ([`DEFAULT_TOLERANCE_SCAN`] from `tol` up), and the hemisphere diagnostic when asked.
+#[derive(Clone, Debug)]
+pub struct Analysis {
+    pub network: ContactNetwork,
+    pub rattlers: Rattlers,
+    pub stats: PackingStats,
+}
+
+impl Analysis {
+    pub fn compute<const D: usize>(
+        p: &Packing<D>,
+        tol: f64,
+        zmin: Option<usize>,
+        size_bins: usize,
+        hemisphere: bool,
+    ) -> Result<Self> {
+        if size_bins == 0 {
+            return Err(Error::Param("--size-bins must be at least 1".into()));
+        }
+        let mut scan: Vec<f64> = DEFAULT_TOLERANCE_SCAN
+            .iter()
+            .copied()
+            .filter(|&t| t >= tol)
+            .collect();
+        if !scan.contains(&tol) {
+            scan.insert(0, tol);
+        }
+        let spin = crate::progress::spinner(&format!("contacts of {} particles", p.len()));
+        let network = ContactNetwork::compute(p, tol)?;
+        spin.set_message("peeling rattlers");
+        let rattlers = Rattlers::compute(&network, zmin.unwrap_or(D + 1));
+        spin.finish_and_clear();
+        let mut stats = PackingStats::compute(p, &network, &rattlers, size_bins, &scan)?;
+        stats.hemisphere = hemisphere.then(|| Hemisphere::compute(p, &network, &rattlers));
+        Ok(Analysis {
+            network,
+            rattlers,
+            stats,
+        })
+    }
+
+    /// The per-atom columns a dump of the analysis carries: `rattler` (1/0), `contacts`, and
+    /// `one_sided` (1/0, the hemisphere diagnostic) when it was computed.
+    pub fn columns(&self) -> Vec<(&'static str, Vec<f64>)> {
+        let mut cols = vec![
+            (
+                "rattler",
+                self.rattlers
+                    .flags()
+                    .iter()
+                    .map(|&r| r as u8 as f64)
+                    .collect(),
+            ),
+            (
+                "contacts",
+                self.network.degrees().iter().map(|&c| c as f64).collect(),
+            ),
+        ];
+        if let Some(h) = &self.stats.hemisphere {
+            cols.push((
+                "one_sided",
+                h.fails.iter().map(|&f| f as u8 as f64).collect(),
+            ));
+        }
+        cols
     }
 }
 
