@@ -2,8 +2,10 @@
 //!
 //! Each scene is generated, jammed at constant pressure by the native engine, analysed for
 //! contacts and rattlers, its S(q) computed with and without rattlers, d_f fitted and everything
-//! plotted. The demo runs the very subcommands a user would type, and the report lists them, so
-//! every number in it can be reproduced (or scaled up) by hand.
+//! plotted. Generation, the contact analysis and S(q) run through the library's typed entry
+//! points; jamming, the fits and the charts through their subcommands. The report lists the
+//! command line equivalent to every step, so every number in it can be reproduced (or scaled
+//! up) by hand.
 //!
 //! The scenes are sized for a 2-core machine and a few minutes, which the paper's protocol
 //! (Δt = 0.02, p_a = 10⁻⁴, tolerance 10⁻³ on every stress component, KE/N < 10⁻¹⁰, millions of
@@ -26,6 +28,9 @@ use serde::Serialize;
 use serde_json::Value;
 
 use crate::app::Cli;
+use crate::contacts::Analysis;
+use crate::lammps::particles::{read_particles, Particles, ReadOptions};
+use crate::sq::{Binning, StructureFactor, Weights};
 
 /// Arguments of `powerjam demo`.
 #[derive(Debug, clap::Args)]
@@ -234,35 +239,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// A subcommand line (the words after `powerjam`) as the shell would show it.
-fn shell_line(words: &[String]) -> String {
-    let quoted: Vec<String> = words
-        .iter()
-        .map(|w| {
-            if w.is_empty() || w.contains([' ', '"', '\'', '[', ']', '*', '(', ')']) {
-                format!("'{w}'")
-            } else {
-                w.clone()
-            }
-        })
-        .collect();
-    format!("powerjam {}", quoted.join(" "))
-}
-
-/// Parses a subcommand line, echoing and recording it.
-fn parse(commands: &mut Vec<String>, words: &[String]) -> anyhow::Result<Cli> {
-    let line = shell_line(words);
-    eprintln!("$ {line}");
-    commands.push(line.clone());
-    Cli::try_parse_from(std::iter::once("powerjam".to_string()).chain(words.iter().cloned()))
-        .with_context(|| format!("demo built a bad command line: {line}"))
-}
-
-/// Runs a subcommand line, echoing and recording it.
-fn powerjam(commands: &mut Vec<String>, words: &[String]) -> anyhow::Result<()> {
-    crate::app::run(parse(commands, words)?)
-}
-
 /// `["a", "b"]` → owned words.
 fn words<const N: usize>(w: [&str; N]) -> Vec<String> {
     w.iter().map(|s| s.to_string()).collect()
@@ -282,198 +258,303 @@ fn num(v: &Value, key: &str) -> f64 {
     v.get(key).and_then(Value::as_f64).unwrap_or(f64::NAN)
 }
 
-fn int(v: &Value, key: &str) -> u64 {
-    v.get(key).and_then(Value::as_u64).unwrap_or(0)
+/// What the demo reads of a jam's `summary.json` (a missing key is an error, not a default).
+#[derive(Debug, serde::Deserialize)]
+struct JamSummary {
+    particles: u64,
+    halted: bool,
+    steps: u64,
+    wall_seconds: f64,
+    resumed_from_step: Option<u64>,
 }
 
-fn run_scene(scene: &Scene, dir: &Path, threads: usize) -> anyhow::Result<SceneReport> {
-    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    let f = |name: &str| path_str(&dir.join(name));
-    let mut cmds = Vec::new();
-    let jam_dir = dir.join("jam");
-    let checkpoint = jam_dir.join("checkpoint.bin");
-    let resuming = checkpoint.is_file();
+/// A subcommand line (the words after `powerjam`) as the shell would show it.
+fn shell_line(words: &[String]) -> String {
+    let quoted =
+        shlex::try_join(words.iter().map(String::as_str)).unwrap_or_else(|_| words.join(" "));
+    format!("powerjam {quoted}")
+}
 
-    // 1. sizes and the dilute start (deterministic in the seed, so redoing it is harmless)
-    let mut gen = words(["generate", "--dim"]);
-    gen.extend([
-        scene.dim.to_string(),
-        "--beta".into(),
-        scene.beta.to_string(),
-        "--lambda".into(),
-        scene.lambda.to_string(),
-        "--n-big".into(),
-        scene.n_big.to_string(),
-        "--phi0".into(),
-        scene.phi0.to_string(),
-        "--seed".into(),
-        scene.seed.to_string(),
-        "-o".into(),
-        f("initial.data"),
-    ]);
-    // run through the library entry point to keep its summary for the report
-    let gen_json = dir.join("generate.json");
-    let crate::app::Command::Generate(gen_args) = parse(&mut cmds, &gen)?.command else {
-        unreachable!("a generate command line parses as generate")
-    };
-    let summary = crate::app::generate::generate(&gen_args)?;
-    crate::output::write_json(&gen_json, &summary)?;
+/// One scene's run: its folder, the engine threads, and the commands that reproduce its files
+/// (recorded for the report whether a step ran through the library or a subcommand).
+struct SceneRun<'a> {
+    scene: &'a Scene,
+    dir: PathBuf,
+    threads: usize,
+    commands: Vec<String>,
+}
 
-    // 2. jam at constant pressure with the native engine (resumes an interrupted run)
-    let mut jam = vec!["jam".to_string(), f("initial.data")];
-    jam.extend([
-        "--dt".into(),
-        scene.dt.to_string(),
-        "--pressure".into(),
-        format!("{:e}", scene.pressure),
-        "--tol-p".into(),
-        format!("{:e}", scene.tol_p),
-        "--halt-ke".into(),
-        "backbone".into(),
-        "--tol-ke".into(),
-        format!("{:e}", scene.tol_ke),
-        "--max-steps".into(),
-        scene.max_steps.to_string(),
-        "--skin".into(),
-        scene.skin.to_string(),
-        "--thermo-every".into(),
-        (scene.max_steps / 200).max(100).to_string(),
-        "--threads".into(),
-        threads.to_string(),
-        "--checkpoint-every".into(),
-        "10".into(),
-        "-o".into(),
-        path_str(&jam_dir),
-    ]);
-    if resuming {
-        jam.push("--resume".into());
+impl SceneRun<'_> {
+    fn file(&self, name: &str) -> PathBuf {
+        self.dir.join(name)
     }
-    powerjam(&mut cmds, &jam)?;
-    let jam_summary = read_json(&jam_dir.join("summary.json"))?;
-    let (ke_backbone, rho_drift) = settling(&jam_dir.join("thermo.csv"))?;
 
-    // 3. contacts and rattlers of the final state
-    let final_dump = path_str(&jam_dir.join("final.dump"));
-    let mut ratt = vec!["rattlers".to_string(), final_dump];
-    ratt.extend([
-        "-o".into(),
-        f("rattlers.dump"),
-        "--stats".into(),
-        f("rattlers.json"),
-        "--bins-csv".into(),
-        f("rattlers_by_size.csv"),
-    ]);
-    powerjam(&mut cmds, &ratt)?;
-    let stats = read_json(&dir.join("rattlers.json"))?;
+    fn f(&self, name: &str) -> String {
+        path_str(&self.file(name))
+    }
 
-    // an unjammed state can have no backbone at all: then there is no non-rattler S(q)
-    let backbone = int(&stats, "non_rattlers") > 0;
-    let sets: &[&str] = if backbone { &["all", "nr"] } else { &["all"] };
+    /// Echoes and records the command line equivalent to a step.
+    fn record(&mut self, words: &[String]) {
+        let line = shell_line(words);
+        eprintln!("$ {line}");
+        self.commands.push(line);
+    }
 
-    // 4. S(q) of all particles and of the non-rattlers (the dump's `rattler` column)
-    for which in sets {
-        let mut sq = vec![
-            "sq".to_string(),
-            f("rattlers.dump"),
+    /// Runs a subcommand line, echoing and recording it.
+    fn subcommand(&mut self, words: &[String]) -> anyhow::Result<()> {
+        self.record(words);
+        let cli = Cli::try_parse_from(
+            std::iter::once("powerjam".to_string()).chain(words.iter().cloned()),
+        )
+        .with_context(|| format!("demo built a bad command line: {}", shell_line(words)))?;
+        crate::app::run(cli)
+    }
+
+    /// 1. Sizes and the dilute start (deterministic in the seed, so redoing it is harmless).
+    fn generate(&mut self) -> anyhow::Result<crate::app::generate::Summary> {
+        let sc = self.scene;
+        let args = crate::app::generate::Args {
+            dim: sc.dim as u8,
+            beta: sc.beta,
+            lambda: sc.lambda,
+            n_big: Some(sc.n_big),
+            multiplier: 1.0,
+            n: None,
+            phi0: sc.phi0,
+            seed: sc.seed,
+            rho: None,
+            output: self.file("initial.data"),
+            json: false,
+        };
+        let mut w = words(["generate", "--dim"]);
+        w.extend([
+            sc.dim.to_string(),
+            "--beta".into(),
+            sc.beta.to_string(),
+            "--lambda".into(),
+            sc.lambda.to_string(),
+            "--n-big".into(),
+            sc.n_big.to_string(),
+            "--phi0".into(),
+            sc.phi0.to_string(),
+            "--seed".into(),
+            sc.seed.to_string(),
             "-o".into(),
-            f(&format!("sq_{which}.csv")),
-        ];
-        // twice the default resolution: more points in a fit window of well under a decade
-        sq.extend(["--bins-per-decade".into(), "20".into()]);
-        if *which == "nr" {
-            sq.push("--exclude-rattlers".into());
-        }
-        powerjam(&mut cmds, &sq)?;
+            path_str(&args.output),
+        ]);
+        self.record(&w);
+        let summary = crate::app::generate::generate(&args)?;
+        crate::output::write_json(&self.file("generate.json"), &summary)?;
+        Ok(summary)
     }
 
-    // 5. d_f: the scene's window, and the automatic search, which may refuse
-    let mut fits = [None, None];
-    if let Some((a, b)) = scene.window {
-        for (k, which) in sets.iter().enumerate() {
-            let mut fit = vec!["fit".to_string(), f(&format!("sq_{which}.csv"))];
-            fit.extend([
+    /// 2. Jamming at constant pressure with the native engine (resumes an interrupted run).
+    fn jam(&mut self) -> anyhow::Result<JamSummary> {
+        let sc = self.scene;
+        let jam_dir = self.file("jam");
+        let resuming = jam_dir.join("checkpoint.bin").is_file();
+        let mut jam = vec!["jam".to_string(), self.f("initial.data")];
+        jam.extend([
+            "--dt".into(),
+            sc.dt.to_string(),
+            "--pressure".into(),
+            format!("{:e}", sc.pressure),
+            "--tol-p".into(),
+            format!("{:e}", sc.tol_p),
+            "--halt-ke".into(),
+            "backbone".into(),
+            "--tol-ke".into(),
+            format!("{:e}", sc.tol_ke),
+            "--max-steps".into(),
+            sc.max_steps.to_string(),
+            "--skin".into(),
+            sc.skin.to_string(),
+            "--thermo-every".into(),
+            (sc.max_steps / 200).max(100).to_string(),
+            "--threads".into(),
+            self.threads.to_string(),
+            "--checkpoint-every".into(),
+            "10".into(),
+            "-o".into(),
+            path_str(&jam_dir),
+        ]);
+        if resuming {
+            jam.push("--resume".into());
+        }
+        self.subcommand(&jam)?;
+        let path = jam_dir.join("summary.json");
+        let text = std::fs::read_to_string(&path)
+            .with_context(|| format!("cannot read {}", path.display()))?;
+        serde_json::from_str(&text).with_context(|| format!("{}", path.display()))
+    }
+
+    /// 3. Contacts and rattlers of the final state (the library's analysis, written as
+    /// `powerjam rattlers` writes it).
+    fn rattlers(&mut self) -> anyhow::Result<(Particles, Analysis)> {
+        let final_dump = self.file("jam").join("final.dump");
+        let mut w = vec!["rattlers".to_string(), path_str(&final_dump)];
+        w.extend([
+            "-o".into(),
+            self.f("rattlers.dump"),
+            "--stats".into(),
+            self.f("rattlers.json"),
+            "--bins-csv".into(),
+            self.f("rattlers_by_size.csv"),
+        ]);
+        self.record(&w);
+        let particles = read_particles(&final_dump, &ReadOptions::default())?;
+        let timestep = particles.timestep.unwrap_or(0);
+        let analysis = crate::with_packing!(&particles.packing, p => {
+            let a = Analysis::compute(p, 0.0, None, 10, false)?;
+            let cols = a.columns();
+            let cols: Vec<(&str, &[f64])> = cols.iter().map(|(n, v)| (*n, v.as_slice())).collect();
+            crate::lammps::dump::write_dump(&self.file("rattlers.dump"), p, timestep, &cols)?;
+            anyhow::Ok(a)
+        })?;
+        crate::output::write_json(&self.file("rattlers.json"), &analysis.stats)?;
+        crate::output::write_csv(
+            &self.file("rattlers_by_size.csv"),
+            &analysis.stats.size_bins,
+        )?;
+        Ok((particles, analysis))
+    }
+
+    /// 4. S(q) of all particles and of the non-rattlers, at twice the default resolution (more
+    /// points in a fit window of well under a decade).
+    fn structure_factors(
+        &mut self,
+        particles: &Particles,
+        analysis: &Analysis,
+        sets: &[&str],
+    ) -> anyhow::Result<()> {
+        let sf = StructureFactor {
+            binning: Binning::Log { per_decade: 20.0 },
+            max_memory: Some(4 << 30),
+            ..StructureFactor::default()
+        };
+        for which in sets {
+            let out = self.file(&format!("sq_{which}.csv"));
+            let mut w = vec!["sq".to_string(), self.f("rattlers.dump"), "-o".into()];
+            w.extend([path_str(&out), "--bins-per-decade".into(), "20".into()]);
+            let backbone_only = *which == "nr";
+            if backbone_only {
+                w.push("--exclude-rattlers".into());
+            }
+            self.record(&w);
+            let keep: Vec<bool> = analysis.rattlers.flags().iter().map(|&r| !r).collect();
+            let res = crate::with_packing!(&particles.packing, p => {
+                if backbone_only {
+                    sf.compute(&p.subset(&keep), &Weights::Unit)
+                } else {
+                    sf.compute(p, &Weights::Unit)
+                }
+            })?;
+            for w in &res.warnings {
+                eprintln!("sq: warning: {w}");
+            }
+            res.write_csv(&out)?;
+        }
+        Ok(())
+    }
+
+    /// 5. d_f: the scene's window, and the automatic search, which may refuse.
+    fn fits(
+        &mut self,
+        sets: &[&str],
+    ) -> anyhow::Result<([Option<Value>; 2], Result<Value, String>)> {
+        let scene = self.scene;
+        let mut fits = [None, None];
+        if let Some((a, b)) = scene.window {
+            for (k, which) in sets.iter().enumerate() {
+                let mut fit = vec!["fit".to_string(), self.f(&format!("sq_{which}.csv"))];
+                fit.extend([
+                    "--qmin".into(),
+                    format!("{a:.4}"),
+                    "--qmax".into(),
+                    format!("{b}"),
+                    "-o".into(),
+                    self.f(&format!("fit_{which}.json")),
+                ]);
+                self.subcommand(&fit)?;
+                fits[k] = Some(read_json(&self.file(&format!("fit_{which}.json")))?);
+            }
+        }
+        let last = sets[sets.len() - 1];
+        let mut auto = vec!["fit".to_string(), self.f(&format!("sq_{last}.csv"))];
+        auto.extend([
+            "--auto".into(),
+            "--lambda".into(),
+            scene.lambda.to_string(),
+            "-o".into(),
+            self.f("fit_auto.json"),
+        ]);
+        let auto_path = self.file("fit_auto.json");
+        let _ = std::fs::remove_file(&auto_path);
+        let auto_fit = match self.subcommand(&auto) {
+            Ok(()) => Ok(read_json(&auto_path)?),
+            Err(e) => {
+                // the refusal is a result: the scene has no fractal regime this search accepts
+                let msg = format!("{e:#}");
+                eprintln!("  (refused: {msg})");
+                Err(msg)
+            }
+        };
+        Ok((fits, auto_fit))
+    }
+
+    /// 6. Charts: S(q) with the fit window, φ and the kinetic energies along the run.
+    fn charts(&mut self, sets: &[&str], backbone: bool, particles: u64) -> anyhow::Result<()> {
+        let scene = self.scene;
+        let mut plot = vec!["plot".to_string(), "sq".into()];
+        for which in sets {
+            plot.push(self.f(&format!("sq_{which}.csv")));
+        }
+        plot.extend(["--label".into(), "all particles".into()]);
+        if backbone {
+            plot.extend(["--label".into(), "non-rattlers".into()]);
+        }
+        plot.extend([
+            "--title".into(),
+            format!(
+                "S(q), {}d, β = {}, λ = {}, {particles} particles",
+                scene.dim, scene.beta, scene.lambda
+            ),
+        ]);
+        match scene.window {
+            Some((a, b)) => plot.extend([
                 "--qmin".into(),
                 format!("{a:.4}"),
                 "--qmax".into(),
                 format!("{b}"),
-                "-o".into(),
-                f(&format!("fit_{which}.json")),
-            ]);
-            powerjam(&mut cmds, &fit)?;
-            fits[k] = Some(read_json(&dir.join(format!("fit_{which}.json")))?);
+            ]),
+            None => plot.push("--no-fit".into()),
         }
+        plot.extend(["-o".into(), self.f("sq.png")]);
+        self.subcommand(&plot)?;
+        let thermo = path_str(&self.file("jam").join("thermo.csv"));
+        let mut phi = vec!["plot".to_string(), "series".into(), thermo.clone()];
+        phi.extend(words(["--x", "Step", "--y", "v_phi", "-o"]));
+        phi.push(self.f("packing_fraction.png"));
+        self.subcommand(&phi)?;
+        let mut ke = vec!["plot".to_string(), "series".into(), thermo];
+        ke.extend(words([
+            "--x",
+            "Step",
+            "--y",
+            "v_keatom",
+            "--y",
+            "v_kebbN",
+            "--together",
+            "--log-y",
+            "-o",
+        ]));
+        ke.push(self.f("kinetic_energy.png"));
+        self.subcommand(&ke)
     }
-    let last = sets[sets.len() - 1];
-    let mut auto = vec!["fit".to_string(), f(&format!("sq_{last}.csv"))];
-    auto.extend([
-        "--auto".into(),
-        "--lambda".into(),
-        scene.lambda.to_string(),
-        "-o".into(),
-        f("fit_auto.json"),
-    ]);
-    let auto_path = dir.join("fit_auto.json");
-    let _ = std::fs::remove_file(&auto_path);
-    let auto_fit = match powerjam(&mut cmds, &auto) {
-        Ok(()) => Ok(read_json(&auto_path)?),
-        Err(e) => {
-            // the refusal is a result: the scene has no fractal regime this search accepts
-            let msg = format!("{e:#}");
-            eprintln!("  (refused: {msg})");
-            Err(msg)
-        }
-    };
+}
 
-    // 6. charts
-    let mut plot = vec!["plot".to_string(), "sq".into()];
-    for which in sets {
-        plot.push(f(&format!("sq_{which}.csv")));
-    }
-    plot.extend(["--label".into(), "all particles".into()]);
-    if backbone {
-        plot.extend(["--label".into(), "non-rattlers".into()]);
-    }
-    plot.extend([
-        "--title".into(),
-        format!(
-            "S(q), {}d, β = {}, λ = {}, {} particles",
-            scene.dim,
-            scene.beta,
-            scene.lambda,
-            int(&jam_summary, "particles")
-        ),
-    ]);
-    match scene.window {
-        Some((a, b)) => plot.extend([
-            "--qmin".into(),
-            format!("{a:.4}"),
-            "--qmax".into(),
-            format!("{b}"),
-        ]),
-        None => plot.push("--no-fit".into()),
-    }
-    plot.extend(["-o".into(), f("sq.png")]);
-    powerjam(&mut cmds, &plot)?;
-    let thermo = path_str(&jam_dir.join("thermo.csv"));
-    let mut phi = vec!["plot".to_string(), "series".into(), thermo.clone()];
-    phi.extend(words(["--x", "Step", "--y", "v_phi", "-o"]));
-    phi.push(f("packing_fraction.png"));
-    powerjam(&mut cmds, &phi)?;
-    let mut ke = vec!["plot".to_string(), "series".into(), thermo];
-    ke.extend(words([
-        "--x",
-        "Step",
-        "--y",
-        "v_keatom",
-        "--y",
-        "v_kebbN",
-        "--together",
-        "--log-y",
-        "-o",
-    ]));
-    ke.push(f("kinetic_energy.png"));
-    powerjam(&mut cmds, &ke)?;
-
+/// The files a scene leaves, as the report lists them.
+fn scene_files(backbone: bool, window: bool, auto_fit: bool) -> Vec<String> {
     let mut files = vec![
         "initial.data",
         "generate.json",
@@ -492,43 +573,61 @@ fn run_scene(scene: &Scene, dir: &Path, threads: usize) -> anyhow::Result<SceneR
     if backbone {
         files.push("sq_nr.csv");
     }
-    if scene.window.is_some() {
+    if window {
         files.push("fit_all.json");
         if backbone {
             files.push("fit_nr.json");
         }
     }
-    if auto_fit.is_ok() {
+    if auto_fit {
         files.push("fit_auto.json");
     }
-    let [fit_all, fit_nr] = fits;
+    files.into_iter().map(String::from).collect()
+}
+
+fn run_scene(scene: &Scene, dir: &Path, threads: usize) -> anyhow::Result<SceneReport> {
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let mut run = SceneRun {
+        scene,
+        dir: dir.to_path_buf(),
+        threads,
+        commands: Vec::new(),
+    };
+    let generated = run.generate()?;
+    let jam = run.jam()?;
+    let (ke_backbone, rho_drift) = settling(&dir.join("jam").join("thermo.csv"))?;
+    let (particles, analysis) = run.rattlers()?;
+    let stats = &analysis.stats;
+    // an unjammed state can have no backbone at all: then there is no non-rattler S(q)
+    let backbone = stats.non_rattlers > 0;
+    let sets: &[&str] = if backbone { &["all", "nr"] } else { &["all"] };
+    run.structure_factors(&particles, &analysis, sets)?;
+    let ([fit_all, fit_nr], auto_fit) = run.fits(sets)?;
+    run.charts(sets, backbone, jam.particles)?;
     Ok(SceneReport {
         scene: scene.clone(),
         folder: path_str(dir),
-        particles: int(&jam_summary, "particles"),
-        n_big: summary.n_big as u64,
-        halted: jam_summary
-            .get("halted")
-            .and_then(Value::as_bool)
-            .unwrap_or(false),
-        steps: int(&jam_summary, "steps"),
-        jam_wall_seconds: num(&jam_summary, "wall_seconds"),
-        resumed_from_step: jam_summary.get("resumed_from_step").and_then(Value::as_u64),
+        particles: jam.particles,
+        n_big: generated.n_big as u64,
+        halted: jam.halted,
+        steps: jam.steps,
+        jam_wall_seconds: jam.wall_seconds,
+        resumed_from_step: jam.resumed_from_step,
         ke_backbone,
         rho_drift_last_fifth: rho_drift,
-        rho: num(&stats, "rho"),
-        rho_nr: num(&stats, "rho_nr"),
-        phi_r: num(&stats, "phi_r"),
-        z: num(&stats, "z"),
-        z_nr: num(&stats, "z_nr"),
-        isostatic_contacts: int(&stats, "isostatic_contacts"),
-        contacts_nr: int(&stats, "contacts_nr"),
-        max_overlap: num(&stats, "max_overlap"),
+        rho: stats.rho,
+        rho_nr: stats.rho_nr,
+        phi_r: stats.phi_r,
+        z: stats.z,
+        z_nr: stats.z_nr,
+        isostatic_contacts: stats.isostatic_contacts as u64,
+        contacts_nr: stats.contacts_nr as u64,
+        max_overlap: stats.max_overlap,
+        files: scene_files(backbone, scene.window.is_some(), auto_fit.is_ok()),
         fit_all,
         fit_nr,
         auto_fit,
-        commands: cmds,
-        files: files.into_iter().map(String::from).collect(),
+        commands: run.commands,
     })
 }
 
