@@ -5,8 +5,8 @@ use std::process::Command;
 
 use clap::Parser;
 use nalgebra::{Vector2, Vector3};
-use powerjam::app::input::Loaded;
 use powerjam::cell::Cell;
+use powerjam::lammps::particles::Particles;
 use powerjam::packing::{AnyPacking, Packing};
 
 fn bin() -> Command {
@@ -182,7 +182,7 @@ fn exclude_rattlers_drops_the_flagged_particles() {
     let n = pos.len();
     let p = Packing::new(lat.cell.clone(), pos, vec![1.0; n]);
     let dir = tempfile::tempdir().unwrap();
-    let loaded = Loaded {
+    let loaded = Particles {
         packing: AnyPacking::Three(p),
         extra: vec![("c_nc".into(), vec![6.0; n]), ("c_rattlers".into(), flags)],
         timestep: Some(1000),

@@ -91,7 +91,7 @@ pub struct Args {
 /// the file named in an error.
 pub fn rattler_flags(loaded: &Loaded) -> anyhow::Result<Option<(String, Vec<bool>)>> {
     crate::contacts::rattler_column(&loaded.extra)
-        .with_context(|| loaded.source.display().to_string())
+        .map_err(|e| anyhow::anyhow!("{}: {e}", loaded.source.display()))
 }
 
 #[derive(Serialize)]
