@@ -67,7 +67,11 @@ fn compare<const D: usize>(n: usize, lambda: f64, seeds: &[u64]) {
             let fin = powerjam::lammps::data::read_data_dim::<D>(&out.join("final.data")).unwrap();
             let (phi_r, z_nr) = dem_common::network(&fin);
             let phi = s["phi"].as_f64().unwrap();
-            assert!((fin.rho() - phi).abs() < 1e-6);
+            assert!(
+                (fin.rho() - phi).abs() < 1e-6,
+                "{engine} seed {seed}: ρ of final.data {} against the run's φ {phi}",
+                fin.rho()
+            );
             vals[k].push([phi, phi_r, z_nr]);
         }
     }

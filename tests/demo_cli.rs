@@ -30,6 +30,30 @@ fn demo(dir: &Path, extra: &[&str]) -> Value {
     serde_json::from_str(&text).unwrap()
 }
 
+/// One bin of an S(q) table.
+struct SqRow {
+    q: f64,
+    s: f64,
+    count: u64,
+}
+
+fn sq_table(path: &Path) -> Vec<SqRow> {
+    let mut r = csv::Reader::from_path(path).unwrap();
+    let h = r.headers().unwrap().clone();
+    let col = |name: &str| h.iter().position(|c| c == name).unwrap();
+    let (q, s, n) = (col("q"), col("S"), col("count"));
+    r.records()
+        .map(|rec| {
+            let rec = rec.unwrap();
+            SqRow {
+                q: rec[q].parse().unwrap(),
+                s: rec[s].parse().unwrap(),
+                count: rec[n].parse().unwrap(),
+            }
+        })
+        .collect()
+}
+
 fn f(v: &Value, k: &str) -> f64 {
     v[k].as_f64()
         .unwrap_or_else(|| panic!("{k} missing or not a number in {v}"))
@@ -80,9 +104,42 @@ fn quick_demo_jams_both_scenes_reports_and_resumes() {
             let refusal = sc["auto_fit"]["Err"].as_str().unwrap();
             assert!(refusal.contains("no fractal regime"), "{refusal}");
         }
-        // the non-rattler S(q) leaves the rattlers out
-        let nr = std::fs::read_to_string(folder.join("sq_nr.csv")).unwrap();
-        assert!(nr.lines().count() > 10);
+        // S(q) of all particles and of the non-rattlers: the same wave vectors of the same
+        // cell, finite positive values, and the rattlers left out of the second
+        let all = sq_table(&folder.join("sq_all.csv"));
+        let nr = sq_table(&folder.join("sq_nr.csv"));
+        assert!(nr.len() > 10, "{name}: {} bins", nr.len());
+        assert_eq!(
+            all.len(),
+            nr.len(),
+            "{name}: the bins depend on the cell only"
+        );
+        for (a, b) in all.iter().zip(&nr) {
+            assert_eq!((a.q, a.count), (b.q, b.count), "{name}: bins differ");
+            for s in [a.s, b.s] {
+                assert!(s.is_finite() && s > 0.0, "{name}: S = {s} at q = {}", a.q);
+            }
+        }
+        assert!(
+            all.iter()
+                .zip(&nr)
+                .any(|(a, b)| (a.s - b.s).abs() > 1e-3 * a.s),
+            "{name}: leaving out a fraction φ_R = {phi_r} of the particles changed no S(q)"
+        );
+        // normalised by Σ b_j² = N: a jammed packing is nearly incompressible, so S is far
+        // below 1 at the smallest q and of order 1 (the peak near 2π/⟨D⟩ included) above
+        let low = all[0].s;
+        let high = all.iter().map(|b| b.s).fold(0.0, f64::max);
+        assert!(low < 0.5, "{name}: S(q_min) = {low}");
+        assert!((0.5..10.0).contains(&high), "{name}: largest S = {high}");
+        // without the rattlers the packing has holes where they sat: stronger long-wavelength
+        // density fluctuations than the whole packing
+        let lo_all: f64 = all.iter().take(3).map(|b| b.s).sum();
+        let lo_nr: f64 = nr.iter().take(3).map(|b| b.s).sum();
+        assert!(
+            lo_nr > lo_all,
+            "{name}: S_NR = {lo_nr} ≤ S = {lo_all} at low q"
+        );
     }
     let md = std::fs::read_to_string(dir.join("demo/report.md")).unwrap();
     assert!(

@@ -316,4 +316,29 @@ fn deck_runs_unchanged_under_mpirun_with_two_ranks() {
     // the box shrank under the applied pressure
     let q: Packing<3> = read_data_dim(&dir.path().join("jam.data")).unwrap();
     assert!(q.cell.volume() < p.cell.volume());
+    // and the same deck on one rank gives the same run: the domain decomposition changes only
+    // the order of sums (here the particles start at rest and apart, so the compression is the
+    // barostat's alone and the two runs agree to round-off)
+    let one_dir = tempfile::tempdir().unwrap();
+    write_data(&one_dir.path().join("in.data"), &p, "t").unwrap();
+    let one = lmp
+        .run(&spec.render().unwrap(), one_dir.path(), &[], 1)
+        .unwrap();
+    assert!(one.log.contains("on 1 procs"), "{}", one.log);
+    let thermo1 = one.thermo.first().expect("thermo block");
+    assert_eq!(thermo1.columns, thermo.columns);
+    assert_eq!(thermo1.rows.len(), thermo.rows.len());
+    for (r1, r2) in thermo1.rows.iter().zip(&thermo.rows) {
+        for ((name, a), b) in thermo.columns.iter().zip(r1).zip(r2) {
+            assert!(
+                (a - b).abs() <= 1e-9 * a.abs().max(b.abs()) + 1e-15,
+                "{name}: one rank {a}, two ranks {b}"
+            );
+        }
+    }
+    let q1: Packing<3> = read_data_dim(&one_dir.path().join("jam.data")).unwrap();
+    assert!((q1.cell.volume() / q.cell.volume() - 1.0).abs() < 1e-9);
+    for a in 0..3 {
+        assert!((q1.cell.lengths()[a] - q.cell.lengths()[a]).abs() < 1e-9 * q.cell.lengths()[a]);
+    }
 }
