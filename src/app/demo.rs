@@ -310,7 +310,7 @@ impl SceneRun<'_> {
         crate::app::run(cli)
     }
 
-    /// 1. Sizes and the dilute start (deterministic in the seed, so redoing it is harmless).
+    /// Step 1, sizes and the dilute start (deterministic in the seed, so redoing it is harmless).
     fn generate(&mut self) -> anyhow::Result<crate::app::generate::Summary> {
         let sc = self.scene;
         let args = crate::app::generate::Args {
@@ -348,7 +348,7 @@ impl SceneRun<'_> {
         Ok(summary)
     }
 
-    /// 2. Jamming at constant pressure with the native engine (resumes an interrupted run).
+    /// Step 2, jamming at constant pressure with the native engine (resumes an interrupted run).
     fn jam(&mut self) -> anyhow::Result<JamSummary> {
         let sc = self.scene;
         let jam_dir = self.file("jam");
@@ -388,7 +388,7 @@ impl SceneRun<'_> {
         serde_json::from_str(&text).with_context(|| format!("{}", path.display()))
     }
 
-    /// 3. Contacts and rattlers of the final state (the library's analysis, written as
+    /// Step 3, contacts and rattlers of the final state (the library's analysis, written as
     /// `powerjam rattlers` writes it).
     fn rattlers(&mut self) -> anyhow::Result<(Particles, Analysis)> {
         let final_dump = self.file("jam").join("final.dump");
@@ -419,7 +419,7 @@ impl SceneRun<'_> {
         Ok((particles, analysis))
     }
 
-    /// 4. S(q) of all particles and of the non-rattlers, at twice the default resolution (more
+    /// Step 4, S(q) of all particles and of the non-rattlers, at twice the default resolution (more
     /// points in a fit window of well under a decade).
     fn structure_factors(
         &mut self,
@@ -457,11 +457,8 @@ impl SceneRun<'_> {
         Ok(())
     }
 
-    /// 5. d_f: the scene's window, and the automatic search, which may refuse.
-    fn fits(
-        &mut self,
-        sets: &[&str],
-    ) -> anyhow::Result<([Option<Value>; 2], Result<Value, String>)> {
+    /// Step 5, d_f: the scene's window, and the automatic search, which may refuse.
+    fn fits(&mut self, sets: &[&str]) -> anyhow::Result<Fits> {
         let scene = self.scene;
         let mut fits = [None, None];
         if let Some((a, b)) = scene.window {
@@ -502,7 +499,7 @@ impl SceneRun<'_> {
         Ok((fits, auto_fit))
     }
 
-    /// 6. Charts: S(q) with the fit window, φ and the kinetic energies along the run.
+    /// Step 6, charts: S(q) with the fit window, φ and the kinetic energies along the run.
     fn charts(&mut self, sets: &[&str], backbone: bool, particles: u64) -> anyhow::Result<()> {
         let scene = self.scene;
         let mut plot = vec!["plot".to_string(), "sq".into()];
@@ -552,6 +549,10 @@ impl SceneRun<'_> {
         self.subcommand(&ke)
     }
 }
+
+/// The explicit-window fits (all particles, non-rattlers) and the automatic search's fit or
+/// its refusal.
+type Fits = ([Option<Value>; 2], Result<Value, String>);
 
 /// The files a scene leaves, as the report lists them.
 fn scene_files(backbone: bool, window: bool, auto_fit: bool) -> Vec<String> {
