@@ -116,13 +116,17 @@ fn jam_to_halt<const D: usize>(
     assert_eq!(q.len(), p.len());
     let phi = get(&v, "phi");
     assert!(
-        (q.packing_fraction() - phi).abs() < 1e-8,
+        (q.rho() - phi).abs() < 1e-8,
         "φ {} vs LAMMPS {phi}",
-        q.packing_fraction()
+        q.rho()
     );
     assert!(dir.join("jam.dump").is_file());
     v
 }
+
+/// What LAMMPS must report for a written data file: N, the cell line, (id, diameter, mass) of
+/// a few atoms, the lengths and the tilts.
+type Expected = (usize, String, Vec<(u64, f64, f64)>, Vec<f64>, Vec<f64>);
 
 #[test]
 fn debian_lammps_reads_our_files_with_the_same_n_box_and_masses() {
@@ -131,13 +135,7 @@ fn debian_lammps_reads_our_files_with_the_same_n_box_and_masses() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("in.data");
         // a tilted cell with a non-zero origin, and velocities
-        let (n, cell_line, masses_expected, lengths, tilts): (
-            usize,
-            String,
-            Vec<(u64, f64, f64)>,
-            Vec<f64>,
-            Vec<f64>,
-        ) = if dim == 3 {
+        let (n, cell_line, masses_expected, lengths, tilts): Expected = if dim == 3 {
             let mut p = packing::<3>(3.3, 6.0, 120, 5, 0.1, 7);
             let l = p.cell.lengths();
             p.cell = powerjam::Cell::new(
@@ -241,7 +239,8 @@ fn deck_2021_jams_300_spheres_to_the_halt() {
         dir.path(),
     );
     let phi = get(&v, "phi");
-    // jammed frictionless polydisperse spheres near p = 0: φ ≈ 0.64–0.68 (DESIGN: 0.664–0.670 at λ = 3)
+    // jammed frictionless polydisperse spheres near p = 0: φ ≈ 0.64–0.68 (random close packing
+    // of monodisperse spheres is 0.64; a narrow size spread packs slightly denser)
     assert!((0.63..0.70).contains(&phi), "φ = {phi}");
 }
 
@@ -317,4 +316,29 @@ fn deck_runs_unchanged_under_mpirun_with_two_ranks() {
     // the box shrank under the applied pressure
     let q: Packing<3> = read_data_dim(&dir.path().join("jam.data")).unwrap();
     assert!(q.cell.volume() < p.cell.volume());
+    // and the same deck on one rank gives the same run: the domain decomposition changes only
+    // the order of sums (here the particles start at rest and apart, so the compression is the
+    // barostat's alone and the two runs agree to round-off)
+    let one_dir = tempfile::tempdir().unwrap();
+    write_data(&one_dir.path().join("in.data"), &p, "t").unwrap();
+    let one = lmp
+        .run(&spec.render().unwrap(), one_dir.path(), &[], 1)
+        .unwrap();
+    assert!(one.log.contains("on 1 procs"), "{}", one.log);
+    let thermo1 = one.thermo.first().expect("thermo block");
+    assert_eq!(thermo1.columns, thermo.columns);
+    assert_eq!(thermo1.rows.len(), thermo.rows.len());
+    for (r1, r2) in thermo1.rows.iter().zip(&thermo.rows) {
+        for ((name, a), b) in thermo.columns.iter().zip(r1).zip(r2) {
+            assert!(
+                (a - b).abs() <= 1e-9 * a.abs().max(b.abs()) + 1e-15,
+                "{name}: one rank {a}, two ranks {b}"
+            );
+        }
+    }
+    let q1: Packing<3> = read_data_dim(&one_dir.path().join("jam.data")).unwrap();
+    assert!((q1.cell.volume() / q.cell.volume() - 1.0).abs() < 1e-9);
+    for a in 0..3 {
+        assert!((q1.cell.lengths()[a] - q.cell.lengths()[a]).abs() < 1e-9 * q.cell.lengths()[a]);
+    }
 }

@@ -10,6 +10,7 @@ use serde::Serialize;
 
 use crate::app::input::{InputArgs, Loaded};
 use crate::packing::Packing;
+use crate::plot::{Chart, Series, Style};
 use crate::sq::frames::{average_dump, FrameAverage, FrameSelection};
 use crate::sq::{
     dims, human_bytes, parse_bytes, Binning, Method, Normalize, SqResult, StructureFactor, Weights,
@@ -87,8 +88,9 @@ pub struct Args {
     /// paper's choice: S → 1 at large q) or by all N of the packing (all: S scaled by N_NR/N).
     #[arg(long, value_enum, default_value = "subset")]
     pub normalize: Normalize,
-    /// Refuse to start when the estimated peak memory exceeds this (e.g. 4G, 512M).
-    #[arg(long, default_value = "4G", value_parser = parse_bytes)]
+    /// Refuse to start when the estimated peak memory exceeds this (e.g. 4GiB, 512MiB; K, M, G
+    /// without `i` are decimal).
+    #[arg(long, default_value = "4GiB", value_parser = parse_bytes)]
     pub max_memory: u64,
     /// Average over frames of a multi-frame dump or a `dump.*` series: all, A:B or A:B:S
     /// (0-based, B excluded, negative from the end). S_err is then the standard error over
@@ -103,29 +105,11 @@ pub struct Args {
     pub frames: Option<FrameSelection>,
 }
 
-/// The per-atom rattler flags of a loaded frame: the first extra column whose name contains
-/// "ratt" (case-insensitive), as `(name, is_rattler)`. Fails on a value that is not finite.
+/// The per-atom rattler flags of a loaded frame ([`crate::contacts::rattler_column`]), with
+/// the file named in an error.
 pub fn rattler_flags(loaded: &Loaded) -> anyhow::Result<Option<(String, Vec<bool>)>> {
-    let Some((name, col)) = loaded
-        .extra
-        .iter()
-        .find(|(n, _)| n.to_ascii_lowercase().contains("ratt"))
-    else {
-        return Ok(None);
-    };
-    if let Some(i) = col.iter().position(|v| !v.is_finite()) {
-        anyhow::bail!(
-            "{}: rattler flag column {name} has the non-finite value {} at atom {} (row {} of the frame)",
-            loaded.source.display(),
-            col[i],
-            i + 1,
-            i + 1
-        );
-    }
-    Ok(Some((
-        name.clone(),
-        col.iter().map(|&v| v != 0.0).collect(),
-    )))
+    crate::contacts::rattler_column(&loaded.extra)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", loaded.source.display()))
 }
 
 #[derive(Serialize)]
@@ -288,7 +272,7 @@ fn run_frames(args: &Args, sel: &FrameSelection) -> anyhow::Result<()> {
             avg.frames.len(),
             args.method
         );
-        res.chart(&title).save(plot)?;
+        sq_chart(&res, &title).save(plot)?;
     }
     if args.json {
         crate::app::print_json(&FramesSummary {
@@ -420,7 +404,7 @@ fn run_dim<const D: usize>(
             p.len(),
             args.method
         );
-        res.chart(&title).save(path)?;
+        sq_chart(&res, &title).save(path)?;
     }
     if args.json {
         crate::app::print_json(&Summary {
@@ -449,4 +433,15 @@ fn run_dim<const D: usize>(
         );
     }
     Ok(())
+}
+
+/// A log–log chart of S(q) with standard errors (bins with S > 0).
+fn sq_chart(res: &SqResult, title: &str) -> Chart {
+    let mut c = Chart::new(title, "q", "S(q)").log_log();
+    let keep: Vec<_> = res.bins.iter().filter(|b| b.s > 0.0).collect();
+    let x = keep.iter().map(|b| b.q).collect();
+    let y = keep.iter().map(|b| b.s).collect();
+    let e = keep.iter().map(|b| b.s_err.unwrap_or(0.0)).collect();
+    c.push(Series::new(format!("S(q), {}", res.method), x, y, Style::Points).with_err(e));
+    c
 }
