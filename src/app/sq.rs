@@ -272,7 +272,7 @@ fn run_frames(args: &Args, sel: &FrameSelection) -> anyhow::Result<()> {
             avg.frames.len(),
             args.method
         );
-        sq_chart(&res, &title).save(plot)?;
+        sq_chart(res, &title).save(plot)?;
     }
     if args.json {
         crate::app::print_json(&FramesSummary {

@@ -434,7 +434,7 @@ impl<const D: usize> Minimizer<D> {
                 img.push(image[i * D + a]);
             }
         }
-        z.extend(std::iter::repeat_n(0.0, slots::<D>().len()));
+        z.extend(std::iter::repeat(0.0).take(slots::<D>().len()));
         let st = MinimizeState {
             params: params.clone(),
             dim: D,
@@ -498,7 +498,7 @@ impl<const D: usize> Minimizer<D> {
         let held: Vec<Vector<D>> = st
             .held
             .chunks(D)
-            .map(|c| Vector::<D>::from_column_slice(c))
+            .map(Vector::<D>::from_column_slice)
             .collect();
         let held_a = if held.is_empty() {
             Matrix::<D>::identity()
@@ -847,7 +847,7 @@ impl<const D: usize> Minimizer<D> {
         let mut pre = Vec::with_capacity(n * D + nc);
         for &c in &zc {
             let s = kn * (c as f64 / D as f64).max(1.0);
-            pre.extend(std::iter::repeat_n(1.0 / s, D));
+            pre.extend(std::iter::repeat(1.0 / s).take(D));
         }
         for &s in &cell_k {
             pre.push(1.0 / s.max(floor));

@@ -457,103 +457,6 @@ fn fill(template: &str, subs: &[(&str, String)]) -> Result<String> {
     Ok(text)
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn spec(target: Target, dim: usize) -> DeckSpec {
-        DeckSpec {
-            target,
-            params: JamParams::paper(dim, 1e-4),
-            neighbor: NeighborStyle::Multi,
-            d_min: 1.0,
-            d_max: 50.0,
-            data: "in.data".into(),
-            out: "jam".into(),
-        }
-    }
-
-    #[test]
-    fn collection_bounds_cover_the_largest_particle() {
-        let b = collection_bounds(1.0, 3.0);
-        assert_eq!(b.len(), 2);
-        assert_eq!(b[0], 2.0);
-        assert!((b[1] - 3.003).abs() < 1e-12);
-        let b = collection_bounds(1.0, 300.0);
-        assert!(*b.last().unwrap() >= 300.0);
-        assert!(b.windows(2).all(|w| w[1] > w[0] * 1.29));
-        assert_eq!(collection_bounds(1.0, 1.0).len(), 1);
-    }
-
-    #[test]
-    fn decks_drive_every_component_of_the_dimension() {
-        for target in [Target::Lammps2021, Target::Lammps2024] {
-            let d3 = spec(target, 3).render().unwrap();
-            assert!(d3.contains("dimension       3"));
-            assert!(d3.contains("c_P[6]") && d3.contains("yz"));
-            assert!(d3.contains("flip no"));
-            assert!(d3.contains("pair_style      gran/hooke 1 0.0 0.5 0.0 0.0 0\n"));
-            assert!(!d3.contains("limit_damping"));
-            assert!(d3.contains("error continue"));
-            let d2 = spec(target, 2).render().unwrap();
-            assert!(d2.contains("enforce2d") && d2.contains("nve/sphere disc"));
-            assert!(
-                !d2.contains("c_P[5]")
-                    && !d2.contains("c_P[6]")
-                    && !d2.contains("z variable")
-                    && !d2.contains("z pressure")
-            );
-            assert!(!d2.contains('@'));
-        }
-    }
-
-    #[test]
-    fn options_reach_the_deck() {
-        let mut s = spec(Target::Lammps2024, 3);
-        s.params.limit_damping = true;
-        s.params.halt_ke = HaltKe::Backbone;
-        s.params.dump_every = 500;
-        s.neighbor = NeighborStyle::Bin;
-        let t = s.render().unwrap();
-        assert!(t.contains("0 limit_damping"));
-        assert!(t.contains("v_kebbN<v_tolke"));
-        assert!(t.contains("dump            traj all custom 500"));
-        assert!(t.contains("neighbor        0.3 bin"));
-        assert!(t.contains("comm_modify     vel yes"));
-    }
-
-    #[test]
-    fn impossible_combinations_are_refused() {
-        let mut s = spec(Target::Lammps2021, 3);
-        s.params.halt_ke = HaltKe::Backbone;
-        assert!(s.render().unwrap_err().to_string().contains("lammps-2024"));
-        let mut s = spec(Target::Lammps2021, 3);
-        s.params.tau = 10.0;
-        assert!(s.render().is_err());
-        let mut s = spec(Target::Lammps2021, 2);
-        s.data = "my file.data".into();
-        assert!(s.render().is_err());
-    }
-
-    #[test]
-    fn fixed_box_deck_runs_the_protocol_force_law_without_a_barostat() {
-        let p = JamParams::paper(2, 1e-4);
-        let t = fixed_box_deck(&p, 1.0, 50.0, 2000);
-        assert!(t.contains("dimension 2\n") && t.contains("fix 2 all enforce2d"));
-        assert!(t.contains(&format!(
-            "pair_style gran/hooke {} 0.0 {} 0.0 0.0 0",
-            num(p.kn),
-            num(p.gamma_n)
-        )));
-        assert!(t.contains("thermo 2000\nrun 2000\n"));
-        let n = collection_bounds(1.0, 50.0).len();
-        assert!(t.contains(&format!("collection/interval {n} ")));
-        assert!(!t.contains("deform") && !t.contains('@'));
-        let t3 = fixed_box_deck(&JamParams::paper(3, 1e-4), 1.0, 5.0, 10);
-        assert!(t3.contains("dimension 3\n") && !t3.contains("enforce2d"));
-    }
-}
-
 // ---------------------------------------------------------------------------------------------
 // Trajectory decks for `powerjam validate`: a fixed number of steps of the engines' force law and
 // integrator, with every compared quantity printed or dumped at full precision.
@@ -669,4 +572,101 @@ pub fn trajectory_deck(
          dump_modify d format float %.17g sort id\nrun {steps}\nwrite_data out.data nocoeff\n"
     );
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spec(target: Target, dim: usize) -> DeckSpec {
+        DeckSpec {
+            target,
+            params: JamParams::paper(dim, 1e-4),
+            neighbor: NeighborStyle::Multi,
+            d_min: 1.0,
+            d_max: 50.0,
+            data: "in.data".into(),
+            out: "jam".into(),
+        }
+    }
+
+    #[test]
+    fn collection_bounds_cover_the_largest_particle() {
+        let b = collection_bounds(1.0, 3.0);
+        assert_eq!(b.len(), 2);
+        assert_eq!(b[0], 2.0);
+        assert!((b[1] - 3.003).abs() < 1e-12);
+        let b = collection_bounds(1.0, 300.0);
+        assert!(*b.last().unwrap() >= 300.0);
+        assert!(b.windows(2).all(|w| w[1] > w[0] * 1.29));
+        assert_eq!(collection_bounds(1.0, 1.0).len(), 1);
+    }
+
+    #[test]
+    fn decks_drive_every_component_of_the_dimension() {
+        for target in [Target::Lammps2021, Target::Lammps2024] {
+            let d3 = spec(target, 3).render().unwrap();
+            assert!(d3.contains("dimension       3"));
+            assert!(d3.contains("c_P[6]") && d3.contains("yz"));
+            assert!(d3.contains("flip no"));
+            assert!(d3.contains("pair_style      gran/hooke 1 0.0 0.5 0.0 0.0 0\n"));
+            assert!(!d3.contains("limit_damping"));
+            assert!(d3.contains("error continue"));
+            let d2 = spec(target, 2).render().unwrap();
+            assert!(d2.contains("enforce2d") && d2.contains("nve/sphere disc"));
+            assert!(
+                !d2.contains("c_P[5]")
+                    && !d2.contains("c_P[6]")
+                    && !d2.contains("z variable")
+                    && !d2.contains("z pressure")
+            );
+            assert!(!d2.contains('@'));
+        }
+    }
+
+    #[test]
+    fn options_reach_the_deck() {
+        let mut s = spec(Target::Lammps2024, 3);
+        s.params.limit_damping = true;
+        s.params.halt_ke = HaltKe::Backbone;
+        s.params.dump_every = 500;
+        s.neighbor = NeighborStyle::Bin;
+        let t = s.render().unwrap();
+        assert!(t.contains("0 limit_damping"));
+        assert!(t.contains("v_kebbN<v_tolke"));
+        assert!(t.contains("dump            traj all custom 500"));
+        assert!(t.contains("neighbor        0.3 bin"));
+        assert!(t.contains("comm_modify     vel yes"));
+    }
+
+    #[test]
+    fn impossible_combinations_are_refused() {
+        let mut s = spec(Target::Lammps2021, 3);
+        s.params.halt_ke = HaltKe::Backbone;
+        assert!(s.render().unwrap_err().to_string().contains("lammps-2024"));
+        let mut s = spec(Target::Lammps2021, 3);
+        s.params.tau = 10.0;
+        assert!(s.render().is_err());
+        let mut s = spec(Target::Lammps2021, 2);
+        s.data = "my file.data".into();
+        assert!(s.render().is_err());
+    }
+
+    #[test]
+    fn fixed_box_deck_runs_the_protocol_force_law_without_a_barostat() {
+        let p = JamParams::paper(2, 1e-4);
+        let t = fixed_box_deck(&p, 1.0, 50.0, 2000);
+        assert!(t.contains("dimension 2\n") && t.contains("fix 2 all enforce2d"));
+        assert!(t.contains(&format!(
+            "pair_style gran/hooke {} 0.0 {} 0.0 0.0 0",
+            num(p.kn),
+            num(p.gamma_n)
+        )));
+        assert!(t.contains("thermo 2000\nrun 2000\n"));
+        let n = collection_bounds(1.0, 50.0).len();
+        assert!(t.contains(&format!("collection/interval {n} ")));
+        assert!(!t.contains("deform") && !t.contains('@'));
+        let t3 = fixed_box_deck(&JamParams::paper(3, 1e-4), 1.0, 5.0, 10);
+        assert!(t3.contains("dimension 3\n") && !t3.contains("enforce2d"));
+    }
 }
