@@ -67,8 +67,14 @@ fn compare<const D: usize>(n: usize, lambda: f64, seeds: &[u64]) {
             let fin = powerjam::lammps::data::read_data_dim::<D>(&out.join("final.data")).unwrap();
             let (phi_r, z_nr) = dem_common::network(&fin);
             let phi = s["phi"].as_f64().unwrap();
+            // the data file is the run's state to within one step of box motion: LAMMPS 2024
+            // writes it one barostat step after the thermo row it halts on (seen as 1.4e-6 and
+            // 2.0e-6 in ρ on seeds 45 and 41), and one step moves the volume by at most
+            // d·r_max·Δt relative (this protocol: r_max = 4e-3, Δt = 0.05)
+            let one_step = D as f64 * 4e-3 * 0.05 * phi;
+            let tol = if *engine == "rust" { 1e-6 } else { one_step };
             assert!(
-                (fin.rho() - phi).abs() < 1e-6,
+                (fin.rho() - phi).abs() < tol,
                 "{engine} seed {seed}: ρ of final.data {} against the run's φ {phi}",
                 fin.rho()
             );

@@ -1,0 +1,142 @@
+//! `jam --protocol minimize`: the halt is judged from outside, by the library's independent
+//! static-force evaluation of the written state (every stress component at its target, every
+//! particle in force balance), and the minimiser's stability edges are refused with their reason.
+
+use std::path::Path;
+use std::process::Command;
+
+use powerjam::lammps::data::read_data_dim;
+use powerjam::mechanics::{residual, static_forces};
+
+fn powerjam(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_powerjam"))
+        .args(args)
+        .env("POWERJAM_NO_PROGRESS", "1")
+        .output()
+        .expect("powerjam runs")
+}
+
+fn generate(dir: &Path, dim: &str, n: &str, phi0: &str) -> String {
+    let data = dir.join("in.data").display().to_string();
+    let out = powerjam(&[
+        "generate", "--dim", dim, "--beta", "2.5", "--lambda", "4", "--n", n, "--n-big", "2",
+        "--phi0", phi0, "--seed", "7", "-o", &data,
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    data
+}
+
+fn jam_and_judge<const D: usize>(n: &str, phi0: &str, rho_range: (f64, f64)) {
+    let dir = tempfile::tempdir().unwrap();
+    let data = generate(dir.path(), &D.to_string(), n, phi0);
+    let out_dir = dir.path().join("jam").display().to_string();
+    let out = powerjam(&[
+        "jam",
+        &data,
+        "--protocol",
+        "minimize",
+        "-o",
+        &out_dir,
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(summary["halted"], true, "{summary}");
+    assert!(summary["evaluations"].as_u64().unwrap() > 0);
+    let pk = read_data_dim::<D>(&dir.path().join("jam/final.data")).unwrap();
+    let sf = static_forces(&pk, 1.0).unwrap();
+    let pa = 1e-4;
+    let slots: &[usize] = if D == 3 {
+        &[0, 1, 2, 3, 4, 5]
+    } else {
+        &[0, 1, 3]
+    };
+    for &k in slots {
+        let target = if k < D { pa } else { 0.0 };
+        assert!(
+            (sf.pressure[k] - target).abs() < 1e-3 * pa,
+            "component {k}: {} against {target}",
+            sf.pressure[k]
+        );
+    }
+    let r = residual(&pk, &sf.forces, pa).unwrap();
+    assert!(r.max < 1e-3, "worst particle {} carries {}", r.id, r.max);
+    let rho = pk.rho();
+    assert!(rho > rho_range.0 && rho < rho_range.1, "ρ = {rho}");
+    // the written state is at rest: no kinetic energy to hide an imbalance
+    assert!(pk
+        .velocities
+        .as_ref()
+        .unwrap()
+        .iter()
+        .all(|v| v.norm() == 0.0));
+}
+
+#[test]
+fn minimize_jams_disks_into_force_balance() {
+    jam_and_judge::<2>("300", "0.4", (0.80, 0.90));
+}
+
+#[test]
+fn minimize_jams_spheres_into_force_balance() {
+    jam_and_judge::<3>("250", "0.3", (0.62, 0.72));
+}
+
+#[test]
+fn step_cap_beyond_its_limit_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = generate(dir.path(), "2", "100", "0.3");
+    let out_dir = dir.path().join("jam").display().to_string();
+    let out = powerjam(&[
+        "jam",
+        &data,
+        "--protocol",
+        "minimize",
+        "--max-displacement",
+        "2",
+        "-o",
+        &out_dir,
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("step cap") && err.contains("pass through"),
+        "{err}"
+    );
+    assert!(!dir.path().join("jam/final.data").exists());
+}
+
+#[test]
+fn hugely_overlapping_input_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = generate(dir.path(), "2", "100", "0.3");
+    // put particle 2 on top of particle 1
+    let text = std::fs::read_to_string(&data).unwrap();
+    let mut lines: Vec<String> = text.lines().map(String::from).collect();
+    let start = lines.iter().position(|l| l.starts_with("Atoms")).unwrap() + 2;
+    let first: Vec<String> = lines[start].split_whitespace().map(String::from).collect();
+    let mut second: Vec<String> = lines[start + 1]
+        .split_whitespace()
+        .map(String::from)
+        .collect();
+    second[4] = first[4].clone();
+    second[5] = first[5].clone();
+    lines[start + 1] = second.join(" ");
+    std::fs::write(&data, lines.join("\n") + "\n").unwrap();
+    let out_dir = dir.path().join("jam").display().to_string();
+    let out = powerjam(&["jam", &data, "--protocol", "minimize", "-o", &out_dir]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("overlap") && err.contains("not a packing"),
+        "{err}"
+    );
+}
