@@ -118,7 +118,7 @@ fn step_cap_beyond_its_limit_is_refused() {
 fn hugely_overlapping_input_is_refused() {
     let dir = tempfile::tempdir().unwrap();
     let data = generate(dir.path(), "2", "100", "0.3");
-    // put particle 2 on top of particle 1
+    // put particle 2 almost on top of particle 1 (0.1 away)
     let text = std::fs::read_to_string(&data).unwrap();
     let mut lines: Vec<String> = text.lines().map(String::from).collect();
     let start = lines.iter().position(|l| l.starts_with("Atoms")).unwrap() + 2;
@@ -127,7 +127,7 @@ fn hugely_overlapping_input_is_refused() {
         .split_whitespace()
         .map(String::from)
         .collect();
-    second[4] = first[4].clone();
+    second[4] = (first[4].parse::<f64>().unwrap() + 0.1).to_string();
     second[5] = first[5].clone();
     lines[start + 1] = second.join(" ");
     std::fs::write(&data, lines.join("\n") + "\n").unwrap();

@@ -409,6 +409,7 @@ impl<const D: usize> Minimizer<D> {
         if packing.is_empty() {
             return Err(Error::Param("the packing has no particles".into()));
         }
+        Self::refuse_overlaps(packing, params.overlap_fraction)?;
         let n = packing.len();
         let cell = &packing.cell;
         let red = cell.size_reduced();
@@ -461,7 +462,6 @@ impl<const D: usize> Minimizer<D> {
             held_a: Vec::new(),
         };
         let mut m = Self::from_state(st, threads)?;
-        m.refuse_overlaps()?;
         m.restart()?;
         Ok(m)
     }
@@ -756,27 +756,22 @@ impl<const D: usize> Minimizer<D> {
         Ok(())
     }
 
-    /// Refuses an input that is not a packing (huge overlaps or coincident particles).
-    fn refuse_overlaps(&self) -> Result<()> {
-        let frac = self.st.params.overlap_fraction;
-        let (start, nbr) = self.list.raw();
-        let codes = self.list.image_codes().expect("checked at build");
-        for i in 0..self.len() {
-            for k in start[i] as usize..start[i + 1] as usize {
-                let j = nbr[k] as usize;
-                let del = self.p[i].x - (self.p[j].x + self.shifts[codes[k] as usize]);
-                let rs = self.p[i].radius + self.p[j].radius;
-                let r = del.norm();
-                let ov = (rs - r) / (2.0 * self.p[i].radius.min(self.p[j].radius));
-                if ov > frac || r == 0.0 {
-                    let (a, b) = (self.st.ids[i], self.st.ids[j]);
-                    return Err(Error::Geometry(format!(
-                        "particles {a} and {b} overlap by {ov:.3} of the smaller diameter (limit \
-                         {frac}): the input is not a packing, and a minimiser would push them \
-                         apart in an arbitrary direction; start from `powerjam generate`'s dilute \
-                         placement or a jammed state"
-                    )));
-                }
+    /// Refuses an input that is not a packing (huge overlaps or coincident particles), before
+    /// any force is evaluated on it.
+    fn refuse_overlaps(packing: &Packing<D>, frac: f64) -> Result<()> {
+        let sf = crate::mechanics::static_forces(packing, 1.0)?;
+        for (k, &[i, j]) in sf.pairs.iter().enumerate() {
+            let (i, j) = (i as usize, j as usize);
+            let (di, dj) = (packing.diameters[i], packing.diameters[j]);
+            let ov = sf.overlaps[k] / di.min(dj);
+            if ov > frac || sf.overlaps[k] >= 0.5 * (di + dj) {
+                return Err(Error::Geometry(format!(
+                    "particles {} and {} overlap by {ov:.3} of the smaller diameter (limit \
+                     {frac}): the input is not a packing, and a minimiser would push them \
+                     apart in an arbitrary direction; start from `powerjam generate`'s dilute \
+                     placement or a jammed state",
+                    packing.ids[i], packing.ids[j]
+                )));
             }
         }
         Ok(())
