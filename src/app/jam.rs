@@ -294,15 +294,23 @@ pub fn write_thermo_csv(
     backbone: bool,
     rows: &[ThermoRow],
 ) -> crate::Result<()> {
-    let cols = ThermoRow::columns(dim, backbone);
+    write_table(
+        path,
+        &ThermoRow::columns(dim, backbone),
+        rows.iter().map(|r| r.values(dim)),
+    )
+}
+
+/// Writes a numeric table as CSV (shortest round-trip floats), atomically.
+fn write_table(
+    path: &Path,
+    cols: &[String],
+    rows: impl Iterator<Item = Vec<f64>>,
+) -> crate::Result<()> {
     crate::output::write_atomic(path, |w| {
         writeln!(w, "{}", cols.join(","))?;
         for r in rows {
-            let v: Vec<String> = r
-                .values(dim)
-                .iter()
-                .map(|&x| crate::output::fmt_f64(x))
-                .collect();
+            let v: Vec<String> = r.iter().map(|&x| crate::output::fmt_f64(x)).collect();
             writeln!(w, "{}", v.join(","))?;
         }
         Ok(())
@@ -493,19 +501,11 @@ struct MinWatcher {
 
 /// Writes the minimiser's thermo rows as CSV.
 pub fn write_minimize_csv(path: &Path, dim: usize, rows: &[MinimizeRow]) -> crate::Result<()> {
-    let cols = MinimizeRow::columns(dim);
-    crate::output::write_atomic(path, |w| {
-        writeln!(w, "{}", cols.join(","))?;
-        for r in rows {
-            let v: Vec<String> = r
-                .values(dim)
-                .iter()
-                .map(|&x| crate::output::fmt_f64(x))
-                .collect();
-            writeln!(w, "{}", v.join(","))?;
-        }
-        Ok(())
-    })
+    write_table(
+        path,
+        &MinimizeRow::columns(dim),
+        rows.iter().map(|r| r.values(dim)),
+    )
 }
 
 impl<const D: usize> MinimizeObserver<D> for MinWatcher {

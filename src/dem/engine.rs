@@ -267,7 +267,8 @@ pub fn lammps_mass(diameter: f64, density: f64) -> f64 {
     4.0 * std::f64::consts::PI / 3.0 * r * r * r * density
 }
 
-fn pool(threads: usize) -> Result<Arc<rayon::ThreadPool>> {
+/// The engine's thread pool (`threads` = 0: all cores).
+pub(crate) fn pool(threads: usize) -> Result<Arc<rayon::ThreadPool>> {
     let mut b = rayon::ThreadPoolBuilder::new();
     if threads > 0 {
         b = b.num_threads(threads);

@@ -391,16 +391,6 @@ fn axpy(y: &mut [f64], a: f64, x: &[f64]) {
         .for_each(|(y, x)| y.iter_mut().zip(x).for_each(|(p, q)| *p += a * q));
 }
 
-fn pool(threads: usize) -> Result<Arc<rayon::ThreadPool>> {
-    let mut b = rayon::ThreadPoolBuilder::new();
-    if threads > 0 {
-        b = b.num_threads(threads);
-    }
-    b.build()
-        .map(Arc::new)
-        .map_err(|e| Error::Param(format!("cannot start {threads} threads: {e}")))
-}
-
 impl<const D: usize> Minimizer<D> {
     /// Sets up the minimisation of `packing` (velocities are ignored: the state is a configuration).
     pub fn new(packing: &Packing<D>, params: &MinimizeParams, threads: usize) -> Result<Self> {
@@ -515,7 +505,7 @@ impl<const D: usize> Minimizer<D> {
             held_a_inv: Matrix::<D>::identity(),
             shifts: Vec::new(),
             scratch: ForceScratch::default(),
-            pool: pool(threads)?,
+            pool: crate::dem::engine::pool(threads)?,
             dmin,
             dscale,
             p,
