@@ -428,6 +428,7 @@ fn fit<'py>(
                 slope_tol,
                 min_decades,
                 local_decades,
+                ..AutoWindow::default()
             };
             auto_fit(&curve, &opts).map(|(f, _)| f)
         } else {
