@@ -190,7 +190,7 @@ def test_rattlers_equal_the_cli(files, name, tmp_path):
 
 def fit_cli(csv, *args):
     r = cli_json("fit", csv, "--json", *args)
-    for k in ["file", "window_source", "search"]:
+    for k in ["file", "window_source", "search", "lambda"]:  # the command's own inputs
         r.pop(k, None)
     return r
 
