@@ -105,15 +105,7 @@ impl JamParams {
 
     /// Checks every parameter against the range where the protocol is defined and stable.
     pub fn validate(&self) -> Result<()> {
-        let pos = |name: &str, v: f64| -> Result<()> {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(Error::Param(format!(
-                    "{name} {v} must be a positive finite number"
-                )))
-            }
-        };
+        let pos = require_positive;
         if self.dim != 2 && self.dim != 3 {
             return Err(Error::Param(format!(
                 "--dim {}: only 2 and 3 are supported",
@@ -151,6 +143,17 @@ impl JamParams {
             )));
         }
         Ok(())
+    }
+}
+
+/// Refuses a parameter that is not a positive finite number, naming it.
+pub fn require_positive(name: &str, v: f64) -> Result<()> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(Error::Param(format!(
+            "{name} {v} must be a positive finite number"
+        )))
     }
 }
 

@@ -103,10 +103,19 @@ impl ThermoRow {
             c.push("v_kebbN".into());
             c.push("c_rh".into());
         }
-        for k in Self::pressure_slots(dim) {
-            c.push(format!("c_P[{}]", k + 1));
-        }
-        c.push("v_phi".into());
+        c.extend(Self::state_columns(dim, "v_phi"));
+        c.push("v_okp".into());
+        c
+    }
+
+    /// The pressure components, the packing-fraction column `density` and the box, as the decks
+    /// name them (shared with the minimiser's table).
+    pub fn state_columns(dim: usize, density: &str) -> Vec<String> {
+        let mut c: Vec<String> = Self::pressure_slots(dim)
+            .iter()
+            .map(|k| format!("c_P[{}]", k + 1))
+            .collect();
+        c.push(density.into());
         c.extend(["Lx", "Ly", "Lz"].iter().take(dim).map(|s| s.to_string()));
         c.extend(
             ["Xy", "Xz", "Yz"]
@@ -114,8 +123,25 @@ impl ThermoRow {
                 .take(if dim == 3 { 3 } else { 1 })
                 .map(|s| s.to_string()),
         );
-        c.push("v_okp".into());
         c
+    }
+
+    /// Values in the order of [`ThermoRow::state_columns`].
+    pub fn state_values(
+        dim: usize,
+        pressure: &[f64; 6],
+        rho: f64,
+        lengths: &[f64],
+        tilts: &[f64],
+    ) -> Vec<f64> {
+        let mut v: Vec<f64> = Self::pressure_slots(dim)
+            .iter()
+            .map(|&k| pressure[k])
+            .collect();
+        v.push(rho);
+        v.extend_from_slice(lengths);
+        v.extend_from_slice(tilts);
+        v
     }
 
     /// Pressure components a `dim`-dimensional deck reports (LAMMPS indices − 1).
@@ -134,12 +160,13 @@ impl ThermoRow {
             v.push(k);
             v.push(n as f64);
         }
-        for k in Self::pressure_slots(dim) {
-            v.push(self.pressure[k]);
-        }
-        v.push(self.phi);
-        v.extend_from_slice(&self.lengths);
-        v.extend_from_slice(&self.tilts);
+        v.extend(Self::state_values(
+            dim,
+            &self.pressure,
+            self.phi,
+            &self.lengths,
+            &self.tilts,
+        ));
         v.push(if self.okp { 1.0 } else { 0.0 });
         v
     }

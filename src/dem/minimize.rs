@@ -49,6 +49,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::cell::{Cell, Matrix, Vector};
 use crate::dem::domain::Domain;
+use crate::dem::engine::ThermoRow;
 use crate::dem::force::{self, ContactLaw, ForceScratch, ForceSums, Particle};
 use crate::dem::halt;
 use crate::error::{Error, Result};
@@ -124,15 +125,7 @@ impl MinimizeParams {
 
     /// Refuses values outside the range where the method is defined.
     pub fn validate(&self) -> Result<()> {
-        let pos = |name: &str, v: f64| -> Result<()> {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(Error::Param(format!(
-                    "{name} {v} must be a positive finite number"
-                )))
-            }
-        };
+        let pos = crate::protocol::require_positive;
         pos("--pressure", self.pressure)?;
         pos("--tol-p", self.tol_p)?;
         pos("--tol-f", self.tol_f)?;
@@ -206,17 +199,7 @@ impl MinimizeRow {
             .iter()
             .map(|s| s.to_string())
             .collect();
-        for k in crate::dem::ThermoRow::pressure_slots(dim) {
-            c.push(format!("c_P[{}]", k + 1));
-        }
-        c.push("rho".into());
-        c.extend(["Lx", "Ly", "Lz"].iter().take(dim).map(|s| s.to_string()));
-        c.extend(
-            ["Xy", "Xz", "Yz"]
-                .iter()
-                .take(if dim == 3 { 3 } else { 1 })
-                .map(|s| s.to_string()),
-        );
+        c.extend(ThermoRow::state_columns(dim, "rho"));
         c.extend(
             ["residual", "contacts", "okp"]
                 .iter()
@@ -228,12 +211,13 @@ impl MinimizeRow {
     /// Values in the order of [`MinimizeRow::columns`].
     pub fn values(&self, dim: usize) -> Vec<f64> {
         let mut v = vec![self.iteration as f64, self.evaluations as f64, self.energy];
-        for k in crate::dem::ThermoRow::pressure_slots(dim) {
-            v.push(self.pressure[k]);
-        }
-        v.push(self.rho);
-        v.extend_from_slice(&self.lengths);
-        v.extend_from_slice(&self.tilts);
+        v.extend(ThermoRow::state_values(
+            dim,
+            &self.pressure,
+            self.rho,
+            &self.lengths,
+            &self.tilts,
+        ));
         v.push(self.residual);
         v.push(self.contacts as f64);
         v.push(if self.okp { 1.0 } else { 0.0 });
