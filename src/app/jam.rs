@@ -160,6 +160,14 @@ pub struct Summary {
     /// The minimiser's settings (minimize).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub minimize: Option<MinimizeParams>,
+    /// Where the minimiser's wall time went: forces, neighbor lists, L-BFGS vectors (minimize).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub minimize_timing: Option<crate::dem::minimize::MinimizeTiming>,
+    /// Iterations whose step a cap shortened, and rejected line-search trials (minimize).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub capped_steps: Option<u64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub backtracks: Option<u64>,
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -428,14 +436,17 @@ fn finish_native<const D: usize>(
         evaluations: None,
         residual: None,
         minimize: None,
+        minimize_timing: None,
+        capped_steps: None,
+        backtracks: None,
     })
 }
 
 impl Args {
     /// The minimiser's parameters from the command line.
     fn minimize_params(&self) -> MinimizeParams {
-        let mut p = MinimizeParams::new(self.protocol.pressure);
-        p.tol_p = self.protocol.tol_p;
+        // only the pressure, tolerance, skin and stiffness are read: none depends on the dimension
+        let mut p = MinimizeParams::for_jam(&self.protocol.params(3));
         p.tol_f = self.minimize.tol_f;
         p.max_evaluations = self.minimize.max_evaluations;
         p.memory = self.minimize.memory;
@@ -587,6 +598,9 @@ fn finish_minimize<const D: usize>(
         evaluations: Some(summary.evaluations),
         residual: Some(row.residual),
         minimize: Some(params),
+        minimize_timing: Some(summary.timing),
+        capped_steps: Some(summary.capped_steps),
+        backtracks: Some(summary.backtracks),
     })
 }
 
@@ -672,5 +686,8 @@ fn run_lammps(args: &Args, target: Target) -> anyhow::Result<Summary> {
         evaluations: None,
         residual: None,
         minimize: None,
+        minimize_timing: None,
+        capped_steps: None,
+        backtracks: None,
     })
 }

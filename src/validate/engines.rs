@@ -3,7 +3,7 @@
 //! `rust`, `lammps-2021` (Debian's 29Sep2021) and `lammps-2024` (LAMMPS ≥ 2024, the PyPI wheel),
 //! each optionally followed by `:key=value` overrides that apply to that engine only:
 //! `gamma-n`, `kn`, `pressure`, `tilt-cap` (native deform-pressure barostat: `fixed` or
-//! `wheel2025`) and `protocol` (`paper`, `masses`). Overrides exist so that a validation can show
+//! `wheel2025`) and `protocol` (`paper`, `masses`, `minimize`). Overrides exist so that a validation can show
 //! what it catches: `--engines lammps-2021,rust:gamma-n=0.6` must be reported as differing.
 
 use serde::Serialize;
@@ -123,9 +123,10 @@ impl EngineSpec {
                     s.protocol = Some(match v {
                         "paper" => Protocol::Paper,
                         "masses" => Protocol::Masses,
+                        "minimize" => Protocol::Minimize,
                         _ => {
                             return Err(Error::Param(format!(
-                                "protocol={v} in {text:?}: use paper or masses"
+                                "protocol={v} in {text:?}: use paper, masses or minimize"
                             )))
                         }
                     })

@@ -9,7 +9,9 @@
 //!
 //! [`Protocol`] says how a copy is jammed: `paper` (the paper's masses, ρ_m = 1) or `masses`
 //! (the same dynamics with ρ_m = 1/D, i.e. M ∝ D², which leaves the statics alone and jams
-//! faster); a new protocol is one more variant and one more arm in [`jam_one`].
+//! faster), or `minimize` (enthalpy minimisation of [`crate::dem::minimize`], native only: LAMMPS
+//! has no minimiser that moves the cell with `gran/hooke`); a new protocol is one more variant
+//! and one more arm in [`jam_one`].
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -34,6 +36,9 @@ pub enum Protocol {
     Paper,
     /// The same compression with masses rescaled to M ∝ D² (ρ_m = 1/D).
     Masses,
+    /// Enthalpy minimisation at the applied pressure (native engine only; `jam --protocol
+    /// minimize`), halted on the stresses and on every particle's force balance.
+    Minimize,
 }
 
 impl Protocol {
@@ -41,6 +46,7 @@ impl Protocol {
         match self {
             Protocol::Paper => "paper",
             Protocol::Masses => "masses",
+            Protocol::Minimize => "minimize",
         }
     }
 
@@ -105,6 +111,16 @@ pub fn jam_one<const D: usize>(
     let params = spec.params(base);
     let start = protocol.prepare(p);
     match spec.kind.target() {
+        None if protocol == Protocol::Minimize => {
+            let mp = crate::dem::minimize::MinimizeParams::for_jam(&params);
+            let out = crate::dem::minimize::jam(&start, &mp, threads, &mut crate::dem::minimize::Quiet)?;
+            Ok((out.packing, out.summary.halted, Some(out.summary.evaluations)))
+        }
+        Some(_) if protocol == Protocol::Minimize => Err(Error::Param(format!(
+            "{}: protocol minimize runs on the native engine only (LAMMPS refuses a cell-moving \
+             minimiser with gran/hooke, whose pairs carry no energy); use rust:protocol=minimize",
+            spec.label
+        ))),
         None => {
             let opts = EngineOptions {
                 barostat: BarostatKind::DeformPressure,

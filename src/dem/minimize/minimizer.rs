@@ -1,305 +1,33 @@
-//! Jamming by minimisation: the enthalpy `H = U + p_a V` of the packing, with the cell as degrees
-//! of freedom, minimised by preconditioned L-BFGS from the dilute state to the jammed one.
-//!
-//! **Why.** The paper's protocol integrates the inertial dynamics of particles up to λ³ heavier
-//! than the smallest; the jammed state it ends in is a local minimum of the enthalpy at the
-//! applied pressure (a mechanically stable packing at constant `P_a`, Dagois-Bohy et al. 2012),
-//! and the dynamics that lead there are not part of what is measured. Here the energy is
-//! `U = Σ ½ k_n δ²` over contacts, whose force is exactly the paper's elastic term (the damping
-//! term vanishes at rest), and the variables are the particle positions in a reference cell and
-//! the strain of the cell.
-//!
-//! **Variables.** With `H_ref` the cell at the last restart and `A = I + ε` (ε upper triangular,
-//! so the cell stays in LAMMPS's restricted triclinic form), a particle at reference position `u`
-//! sits at `x = lo + A (u − lo)` in the cell `A H_ref`. The gradient is
-//! `∂H/∂u_i = −Aᵀ F_i` and `∂H/∂ε_αβ = [(p_a V I − W) A^{−T}]_αβ` (α ≤ β), with `W` the pair
-//! virial `Σ r_ij ⊗ F_ij`: it vanishes exactly when every component of the virial pressure
-//! tensor `W/V` equals `p_a δ_αβ`, the paper's target (diagonal `p_a`, off-diagonal 0).
-//!
-//! **Minimiser.** L-BFGS (Nocedal 1980) with a diagonal preconditioner: a particle with `z`
-//! contacts gets the stiffness `k_n max(z/d, 1)`, the cell strain its affine stiffness
-//! `Σ k_n (r_α/r)² r_β²` over contacts (never below `p_a V / ε_max`, so that a dilute cell, which
-//! has no stiffness yet, compresses at the strain cap). Broad size distributions give contact
-//! numbers from `d + 1` to thousands; without the preconditioner the large particles set the
-//! step and the small ones barely move. Each iteration caps the largest particle move at
-//! `δ_max D_min` and the largest strain at `ε_max`, then backtracks (Armijo) on the enthalpy,
-//! computed as `U + p_a V_ref (det A − 1)` with `det A − 1` summed from `ln(1 + ε_αα)` so that
-//! its last digits survive at `p_a = 10⁻⁶`. The reference is renewed (and the history cleared)
-//! when the strain since the last restart exceeds [`RESTART_STRAIN`] or the contact count
-//! has changed by more than a tenth.
-//!
-//! **Halt.** Every stress component within `tol_p · p_a` of its target and
-//! `max_i |F_i| / (p_a D_i^(d−1)) < tol_f` over all particles (rattlers included: they must have
-//! left their contacts or balanced them).
-//!
-//! **Where it breaks.** A particle move of more than one smallest diameter per iteration
-//! lets particles pass through each other, and a strain step above 0.1 moves the largest
-//! particles through their neighbors: both caps are refused beyond those values. An input whose
-//! particles already overlap by more than `overlap_fraction` of the smaller diameter is refused
-//! (it is not a packing; a minimiser would push such pairs apart in an arbitrary direction), and a
-//! run whose line search can no longer lower the enthalpy while the halt test still fails stops
-//! with the residual it reached instead of reporting a jammed state.
+//! The minimiser itself: variables, enthalpy and gradient, preconditioner, line search and the
+//! halt test (the method is described in the parent module).
 
-use std::collections::VecDeque;
 use std::sync::Arc;
 use std::time::Instant;
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use super::lbfgs::{axpy, dot};
+use super::{
+    Lbfgs, MinimizeObserver, MinimizeParams, MinimizeRow, MinimizeState, MinimizeSummary, ARMIJO,
+    MAX_STALLS, MAX_TRIALS, PRECONDITION_EVERY, RESTART_STRAIN,
+};
 use crate::cell::{Cell, Matrix, Vector};
 use crate::dem::domain::Domain;
-use crate::dem::engine::ThermoRow;
 use crate::dem::force::{self, ContactLaw, ForceScratch, ForceSums, Particle};
 use crate::dem::halt;
 use crate::error::{Error, Result};
 use crate::neighbor::{NeighborList, NeighborSettings};
 use crate::packing::Packing;
 
-/// Strain since the last restart beyond which the reference cell is renewed.
-pub const RESTART_STRAIN: f64 = 0.02;
-/// Largest accepted particle move per iteration, in smallest diameters.
-pub const MAX_DISPLACEMENT_LIMIT: f64 = 1.0;
-/// Largest accepted strain step per iteration.
-pub const MAX_STRAIN_LIMIT: f64 = 0.1;
-/// Iterations between renewals of the preconditioner (contacts form and open as the packing
-/// rearranges; a stale preconditioner lets the large particles set the step again).
-pub const PRECONDITION_EVERY: u64 = 50;
-/// Armijo constant of the line search.
-const ARMIJO: f64 = 1e-4;
-/// Line-search trials before the history is dropped.
-const MAX_TRIALS: usize = 30;
-/// Consecutive failed line searches (from steepest descent) before the run gives up.
-const MAX_STALLS: usize = 3;
-/// Block size of the deterministic reductions.
-const BLOCK: usize = 4096;
-
-/// Parameters of a minimisation jam.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct MinimizeParams {
-    /// Applied pressure `p_a`.
-    pub pressure: f64,
-    /// Relative tolerance on every stress component.
-    pub tol_p: f64,
-    /// Tolerance on `max_i |F_i| / (p_a D_i^(d−1))`.
-    pub tol_f: f64,
-    /// Upper bound on force evaluations.
-    pub max_evaluations: u64,
-    /// L-BFGS corrections kept.
-    pub memory: usize,
-    /// Largest particle move per iteration, in units of the smallest diameter.
-    pub max_displacement: f64,
-    /// Largest strain step per iteration.
-    pub max_strain: f64,
-    /// Verlet skin of the neighbor list.
-    pub skin: f64,
-    /// Normal spring stiffness `k_n`.
-    pub kn: f64,
-    /// Thermo row, progress report and checkpoint opportunity every this many iterations.
-    pub thermo_every: u64,
-    /// Refuse inputs with an overlap beyond this fraction of the smaller diameter.
-    pub overlap_fraction: f64,
-    /// The cell is a degree of freedom (enthalpy at `p_a`); false minimises the energy `U` in
-    /// the fixed input cell (the halt then tests the force balance only).
-    pub cell_free: bool,
-}
-
-impl MinimizeParams {
-    /// Defaults at pressure `p_a` with the paper's tolerance on the stresses.
-    pub fn new(pressure: f64) -> Self {
-        MinimizeParams {
-            pressure,
-            tol_p: 1e-3,
-            tol_f: 1e-3,
-            max_evaluations: 2_000_000,
-            memory: 10,
-            max_displacement: 0.5,
-            max_strain: 0.05,
-            skin: 0.5,
-            kn: 1.0,
-            thermo_every: 100,
-            overlap_fraction: 0.5,
-            cell_free: true,
-        }
-    }
-
-    /// Refuses values outside the range where the method is defined.
-    pub fn validate(&self) -> Result<()> {
-        let pos = crate::protocol::require_positive;
-        pos("--pressure", self.pressure)?;
-        pos("--tol-p", self.tol_p)?;
-        pos("--tol-f", self.tol_f)?;
-        pos("--kn", self.kn)?;
-        pos("--max-displacement", self.max_displacement)?;
-        pos("--max-strain", self.max_strain)?;
-        if !(self.skin.is_finite() && self.skin > 0.0) {
-            return Err(Error::Param(format!(
-                "--skin {} must be > 0 (the minimiser moves particles between list builds)",
-                self.skin
-            )));
-        }
-        if self.max_displacement > MAX_DISPLACEMENT_LIMIT {
-            return Err(Error::Param(format!(
-                "--max-displacement {} is beyond the minimiser's step cap {MAX_DISPLACEMENT_LIMIT} \
-                 (in smallest diameters): a larger move per iteration lets particles pass through \
-                 each other and the minimum found is not the packing's; use 0.5",
-                self.max_displacement
-            )));
-        }
-        if self.max_strain > MAX_STRAIN_LIMIT {
-            return Err(Error::Param(format!(
-                "--max-strain {} is beyond the minimiser's strain cap {MAX_STRAIN_LIMIT}: one \
-                 such step moves the largest particles through their neighbors; use 0.05",
-                self.max_strain
-            )));
-        }
-        if self.memory == 0 || self.memory > 100 {
-            return Err(Error::Param(format!(
-                "--memory {} must be between 1 and 100 L-BFGS corrections (10 is usual)",
-                self.memory
-            )));
-        }
-        if self.thermo_every == 0 {
-            return Err(Error::Param("--thermo-every must be ≥ 1".into()));
-        }
-        if !(self.overlap_fraction > 0.0 && self.overlap_fraction <= 1.0) {
-            return Err(Error::Param(format!(
-                "overlap fraction {} must be in (0, 1]",
-                self.overlap_fraction
-            )));
-        }
-        Ok(())
-    }
-}
-
-/// One row of the minimiser's thermo table.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct MinimizeRow {
-    pub iteration: u64,
-    pub evaluations: u64,
-    /// Elastic energy per particle.
-    pub energy: f64,
-    /// Virial pressure tensor, LAMMPS order (xx, yy, zz, xy, xz, yz).
-    pub pressure: [f64; 6],
-    /// Packing fraction ρ.
-    pub rho: f64,
-    pub lengths: Vec<f64>,
-    pub tilts: Vec<f64>,
-    /// `max_i |F_i| / (p_a D_i^(d−1))`.
-    pub residual: f64,
-    pub contacts: usize,
-    /// Pressure part of the halt test.
-    pub okp: bool,
-}
-
-impl MinimizeRow {
-    /// Column names of `thermo.csv` (pressure and box columns as the decks name them).
-    pub fn columns(dim: usize) -> Vec<String> {
-        let mut c: Vec<String> = ["Iter", "Evals", "u_atom"]
-            .iter()
-            .map(|s| s.to_string())
-            .collect();
-        c.extend(ThermoRow::state_columns(dim, "rho"));
-        c.extend(
-            ["residual", "contacts", "okp"]
-                .iter()
-                .map(|s| s.to_string()),
-        );
-        c
-    }
-
-    /// Values in the order of [`MinimizeRow::columns`].
-    pub fn values(&self, dim: usize) -> Vec<f64> {
-        let mut v = vec![self.iteration as f64, self.evaluations as f64, self.energy];
-        v.extend(ThermoRow::state_values(
-            dim,
-            &self.pressure,
-            self.rho,
-            &self.lengths,
-            &self.tilts,
-        ));
-        v.push(self.residual);
-        v.push(self.contacts as f64);
-        v.push(if self.okp { 1.0 } else { 0.0 });
-        v
-    }
-}
-
-/// How a minimisation ended.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct MinimizeSummary {
-    /// The halt test passed.
-    pub halted: bool,
-    pub iterations: u64,
-    pub evaluations: u64,
-    pub restarts: u64,
-    pub neighbor_builds: u64,
-    pub final_row: MinimizeRow,
-    /// Wall time of this process's part of the run, in seconds.
-    pub wall: f64,
-}
-
-/// What the minimiser tells whoever drives it.
-pub trait MinimizeObserver<const D: usize>: Send {
-    /// Every `thermo_every` iterations and at the end.
-    fn thermo(&mut self, _row: &MinimizeRow) -> Result<()> {
-        Ok(())
-    }
-    /// After each thermo row, with the state consistent; may save a checkpoint.
-    fn checkpoint(&mut self, _m: &Minimizer<D>) -> Result<()> {
-        Ok(())
-    }
-}
-
-/// An observer that does nothing.
-pub struct Quiet;
-impl<const D: usize> MinimizeObserver<D> for Quiet {}
-
-/// One L-BFGS correction pair.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-struct Correction {
-    s: Vec<f64>,
-    y: Vec<f64>,
-    rho: f64,
-}
-
-/// The serialisable state of a minimisation (everything a resumed run needs, bit for bit).
-#[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct MinimizeState {
-    pub params: MinimizeParams,
-    pub dim: usize,
-    /// Input index of each internal slot.
-    order: Vec<u32>,
-    ids: Vec<u64>,
-    types: Vec<u32>,
-    diam: Vec<f64>,
-    dens: Vec<f64>,
-    image: Vec<i32>,
-    lo: Vec<f64>,
-    h_ref: Vec<f64>,
-    /// Variables: reference positions (N·d), then the strain components.
-    z: Vec<f64>,
-    precond: Vec<f64>,
-    history: VecDeque<Correction>,
-    contacts_at_restart: usize,
-    iterations: u64,
-    evaluations: u64,
-    restarts: u64,
-    builds: u64,
-    stalls: usize,
-    halted: bool,
-    thermo: Vec<MinimizeRow>,
-    /// Positions and strain at the last neighbor build (the list is rebuilt from them on resume,
-    /// pair order included, so a resumed run continues bit for bit).
-    held: Vec<f64>,
-    held_a: Vec<f64>,
-}
-
-impl MinimizeState {
-    /// Iterations done.
-    pub fn iterations(&self) -> u64 {
-        self.iterations
-    }
+/// Where a minimisation spent its wall time, in seconds (as LAMMPS's timing breakdown: pair
+/// forces, neighbor lists, the minimiser's own vector work, and the rest).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct MinimizeTiming {
+    pub force: f64,
+    pub neighbor: f64,
+    pub lbfgs: f64,
+    pub other: f64,
 }
 
 /// What one evaluation gives.
@@ -326,8 +54,14 @@ pub struct Minimizer<const D: usize> {
     scratch: ForceScratch<D>,
     pool: Arc<rayon::ThreadPool>,
     dmin: f64,
+    dmax: f64,
     /// `D_i^(d−1)` for the residual.
     dscale: Vec<f64>,
+    /// Search direction and the state before the step (buffers reused by every iteration).
+    d: Vec<f64>,
+    z0: Vec<f64>,
+    g0: Vec<f64>,
+    timing: MinimizeTiming,
 }
 
 /// The strain slots `(α, β)`, α ≤ β, in LAMMPS order (xx, yy, zz, xy, xz, yz).
@@ -356,23 +90,6 @@ fn virial_matrix<const D: usize>(w: &[f64; 6]) -> Matrix<D> {
         }
     }
     m
-}
-
-/// A deterministic dot product (fixed blocks, summed in order).
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.par_chunks(BLOCK)
-        .zip(b.par_chunks(BLOCK))
-        .map(|(x, y)| x.iter().zip(y).map(|(p, q)| p * q).sum::<f64>())
-        .collect::<Vec<f64>>()
-        .iter()
-        .sum()
-}
-
-/// `y += a x`.
-fn axpy(y: &mut [f64], a: f64, x: &[f64]) {
-    y.par_chunks_mut(BLOCK)
-        .zip(x.par_chunks(BLOCK))
-        .for_each(|(y, x)| y.iter_mut().zip(x).for_each(|(p, q)| *p += a * q));
 }
 
 impl<const D: usize> Minimizer<D> {
@@ -423,13 +140,15 @@ impl<const D: usize> Minimizer<D> {
             h_ref: cell.h().iter().cloned().collect(),
             z,
             precond: Vec::new(),
-            history: VecDeque::new(),
+            lbfgs: Lbfgs::new(params.memory),
             contacts_at_restart: 0,
             iterations: 0,
             evaluations: 0,
             restarts: 0,
             builds: 0,
             stalls: 0,
+            capped: 0,
+            backtracks: 0,
             halted: false,
             thermo: Vec::new(),
             held: Vec::new(),
@@ -458,6 +177,7 @@ impl<const D: usize> Minimizer<D> {
             })
             .collect();
         let dmin = st.diam.iter().cloned().fold(f64::INFINITY, f64::min);
+        let dmax = st.diam.iter().cloned().fold(0.0, f64::max);
         let dscale = st.diam.iter().map(|d| d.powi(D as i32 - 1)).collect();
         let law = ContactLaw {
             kn: st.params.kn,
@@ -491,7 +211,12 @@ impl<const D: usize> Minimizer<D> {
             scratch: ForceScratch::default(),
             pool: crate::dem::engine::pool(threads)?,
             dmin,
+            dmax,
             dscale,
+            d: Vec::new(),
+            z0: Vec::new(),
+            g0: Vec::new(),
+            timing: MinimizeTiming::default(),
             p,
             st,
         };
@@ -665,8 +390,10 @@ impl<const D: usize> Minimizer<D> {
             allowed == 0.0 || !(worst <= allowed * allowed)
         };
         if rebuild {
+            let t = Instant::now();
             let held = self.p.iter().map(|q| q.x).collect();
             self.build_list(held, a)?;
+            self.timing.neighbor += t.elapsed().as_secs_f64();
         }
         let codes = self.list.image_codes().expect("checked at build");
         let list = &self.list;
@@ -674,6 +401,7 @@ impl<const D: usize> Minimizer<D> {
             .map(|c| domain.shift(&list.image_code(c as u8)))
             .collect();
         let chunks = self.pool.current_num_threads();
+        let t = Instant::now();
         let sums = force::compute(
             &self.law,
             &self.p,
@@ -685,6 +413,7 @@ impl<const D: usize> Minimizer<D> {
             chunks,
             true,
         );
+        self.timing.force += t.elapsed().as_secs_f64();
         self.st.evaluations += 1;
         // H_ref is upper triangular: its determinant is the product of its diagonal
         let v_ref: f64 = (0..D).map(|k| self.st.h_ref[k * D + k]).product();
@@ -798,7 +527,7 @@ impl<const D: usize> Minimizer<D> {
         for k in 0..nc {
             self.st.z[n * D + k] = 0.0;
         }
-        self.st.history.clear();
+        self.st.lbfgs.clear();
         self.st.restarts += 1;
         let z = self.st.z.clone();
         self.evaluate(&z, true)?;
@@ -881,41 +610,13 @@ impl<const D: usize> Minimizer<D> {
             && self.residual() < self.st.params.tol_f
     }
 
-    /// The L-BFGS direction `−H g` (two-loop recursion with the diagonal preconditioner).
-    fn direction(&self) -> Vec<f64> {
-        let mut q = self.g.clone();
-        let hist = &self.st.history;
-        let mut alpha = vec![0.0; hist.len()];
-        for (i, c) in hist.iter().enumerate().rev() {
-            alpha[i] = c.rho * dot(&c.s, &q);
-            axpy(&mut q, -alpha[i], &c.y);
-        }
-        let pre = &self.st.precond;
-        let gamma = match hist.back() {
-            Some(c) => {
-                let yhy: f64 =
-                    c.y.par_chunks(BLOCK)
-                        .zip(pre.par_chunks(BLOCK))
-                        .map(|(y, p)| y.iter().zip(p).map(|(a, b)| a * a * b).sum::<f64>())
-                        .collect::<Vec<f64>>()
-                        .iter()
-                        .sum();
-                (1.0 / c.rho) / yhy
-            }
-            None => 1.0,
-        };
-        q.par_iter_mut()
-            .zip(pre.par_iter())
-            .for_each(|(v, p)| *v *= gamma * p);
-        for (i, c) in hist.iter().enumerate() {
-            let b = c.rho * dot(&c.y, &q);
-            axpy(&mut q, alpha[i] - b, &c.s);
-        }
-        q.par_iter_mut().for_each(|v| *v = -*v);
-        q
-    }
-
     /// The largest step length along `d` that respects the caps on particle moves and strain.
+    ///
+    /// A strain step `Δε` moves two particles a distance `r` apart by `|Δε| r` relative to each
+    /// other, and neighbors of the largest particle sit up to `D_max` apart: with a broad size
+    /// distribution the strain cap is therefore also held to `δ_max D_min / D_max`, or one step
+    /// of the cell would push the smallest particles through the largest (at λ = 32 the default
+    /// strain cap alone moves them 1.6 smallest diameters).
     fn step_cap(&self, d: &[f64]) -> f64 {
         let n = self.len();
         let pmax = d[..n * D]
@@ -929,8 +630,9 @@ impl<const D: usize> Minimizer<D> {
         if pmax > dp {
             cap = cap.min(dp / pmax);
         }
-        if smax > self.st.params.max_strain {
-            cap = cap.min(self.st.params.max_strain / smax);
+        let strain_cap = self.st.params.max_strain.min(dp / self.dmax);
+        if smax > strain_cap {
+            cap = cap.min(strain_cap / smax);
         }
         cap
     }
@@ -938,51 +640,44 @@ impl<const D: usize> Minimizer<D> {
     /// One iteration: direction, capped backtracking line search, history update. Returns
     /// false when the line search could not lower the enthalpy even from steepest descent.
     fn iterate(&mut self) -> Result<bool> {
-        let mut d = self.direction();
+        let t = Instant::now();
+        let mut d = std::mem::take(&mut self.d);
+        self.st.lbfgs.direction(&self.g, &self.st.precond, &mut d);
         let mut slope = dot(&self.g, &d);
         if !(slope < 0.0) {
-            self.st.history.clear();
-            d = self.direction();
+            self.st.lbfgs.clear();
+            self.st.lbfgs.direction(&self.g, &self.st.precond, &mut d);
             slope = dot(&self.g, &d);
         }
+        self.timing.lbfgs += t.elapsed().as_secs_f64();
         if !(slope < 0.0) {
+            self.d = d;
             return Ok(false);
         }
-        let z0 = self.st.z.clone();
-        let g0 = self.g.clone();
+        let mut z0 = std::mem::take(&mut self.z0);
+        let mut g0 = std::mem::take(&mut self.g0);
+        z0.clone_from(&self.st.z);
+        g0.clone_from(&self.g);
         let h0 = self.eval.enthalpy;
         let mut alpha = self.step_cap(&d);
-        let mut trial = z0.clone();
-        for _ in 0..MAX_TRIALS {
-            trial.copy_from_slice(&z0);
-            axpy(&mut trial, alpha, &d);
-            self.evaluate(&trial, false)?;
+        if alpha < 1.0 {
+            self.st.capped += 1;
+        }
+        let mut accepted = false;
+        for trial in 0..MAX_TRIALS {
+            if trial > 0 {
+                self.st.backtracks += 1;
+            }
+            self.st.z.copy_from_slice(&z0);
+            axpy(&mut self.st.z, alpha, &d);
+            let z = std::mem::take(&mut self.st.z);
+            let r = self.evaluate(&z, false);
+            self.st.z = z;
+            r?;
             let dh = self.eval.enthalpy - h0;
             if dh <= ARMIJO * alpha * slope {
-                // accepted: store the correction pair when the curvature is positive
-                let n = trial.len();
-                let mut s = vec![0.0; n];
-                let mut y = vec![0.0; n];
-                s.par_iter_mut()
-                    .zip(y.par_iter_mut())
-                    .enumerate()
-                    .for_each(|(k, (sk, yk))| {
-                        *sk = trial[k] - z0[k];
-                        *yk = self.g[k] - g0[k];
-                    });
-                let sy = dot(&s, &y);
-                if sy > 1e-12 * dot(&s, &s).sqrt() * dot(&y, &y).sqrt() && sy > 0.0 {
-                    if self.st.history.len() == self.st.params.memory {
-                        self.st.history.pop_front();
-                    }
-                    self.st.history.push_back(Correction {
-                        s,
-                        y,
-                        rho: 1.0 / sy,
-                    });
-                }
-                self.st.z = trial;
-                return Ok(true);
+                accepted = true;
+                break;
             }
             // quadratic interpolation, kept within [0.1, 0.5] of the last trial
             let denom = 2.0 * (dh - slope * alpha);
@@ -993,13 +688,28 @@ impl<const D: usize> Minimizer<D> {
             };
             alpha = next.clamp(0.1 * alpha, 0.5 * alpha);
         }
-        // restore the state at z0
-        self.evaluate(&z0, false)?;
-        if self.st.history.is_empty() {
-            Ok(false)
-        } else {
-            self.st.history.clear();
+        let t = Instant::now();
+        if accepted {
+            // the pair is kept only when its curvature is positive
+            self.st.lbfgs.update(&z0, &self.st.z, &g0, &self.g);
+        }
+        self.timing.lbfgs += t.elapsed().as_secs_f64();
+        let had_history = !self.st.lbfgs.is_empty();
+        self.d = d;
+        if !accepted {
+            // back to the state at z0
+            self.st.z.copy_from_slice(&z0);
+            self.evaluate(&z0, false)?;
+        }
+        self.z0 = z0;
+        self.g0 = g0;
+        if accepted {
+            Ok(true)
+        } else if had_history {
+            self.st.lbfgs.clear();
             self.iterate()
+        } else {
+            Ok(false)
         }
     }
 
@@ -1011,6 +721,7 @@ impl<const D: usize> Minimizer<D> {
 
     fn run_in_pool(&mut self, obs: &mut dyn MinimizeObserver<D>) -> Result<MinimizeSummary> {
         let start = Instant::now();
+        self.timing = MinimizeTiming::default();
         let every = self.st.params.thermo_every;
         if self.st.thermo.is_empty() {
             let row = self.row();
@@ -1059,14 +770,20 @@ impl<const D: usize> Minimizer<D> {
                 obs.checkpoint(self)?;
             }
         }
+        let wall = start.elapsed().as_secs_f64();
+        let mut timing = self.timing;
+        timing.other = (wall - timing.force - timing.neighbor - timing.lbfgs).max(0.0);
         Ok(MinimizeSummary {
             halted: self.st.halted,
             iterations: self.st.iterations,
             evaluations: self.st.evaluations,
             restarts: self.st.restarts,
             neighbor_builds: self.st.builds,
+            capped_steps: self.st.capped,
+            backtracks: self.st.backtracks,
             final_row: self.st.thermo.last().cloned().unwrap_or_else(|| self.row()),
-            wall: start.elapsed().as_secs_f64(),
+            wall,
+            timing,
         })
     }
 
@@ -1100,28 +817,6 @@ impl<const D: usize> Minimizer<D> {
         }
         out
     }
-}
-
-/// The result of a minimisation jam.
-#[derive(Clone, Debug)]
-pub struct MinimizeOutcome<const D: usize> {
-    pub packing: Packing<D>,
-    pub summary: MinimizeSummary,
-}
-
-/// Jams `packing` at constant applied stress by enthalpy minimisation.
-pub fn jam<const D: usize>(
-    packing: &Packing<D>,
-    params: &MinimizeParams,
-    threads: usize,
-    obs: &mut dyn MinimizeObserver<D>,
-) -> Result<MinimizeOutcome<D>> {
-    let mut m = Minimizer::new(packing, params, threads)?;
-    let summary = m.run(obs)?;
-    Ok(MinimizeOutcome {
-        packing: m.packing()?,
-        summary,
-    })
 }
 
 #[cfg(test)]
@@ -1206,3 +901,4 @@ mod tests {
         gradient_matches_finite_differences::<3>();
     }
 }
+

@@ -1,0 +1,329 @@
+//! Jamming by minimisation: the enthalpy `H = U + p_a V` of the packing, with the cell as degrees
+//! of freedom, minimised by preconditioned L-BFGS from the dilute state to the jammed one.
+//!
+//! **Why.** The paper's protocol integrates the inertial dynamics of particles up to λ³ heavier
+//! than the smallest; the jammed state it ends in is a local minimum of the enthalpy at the
+//! applied pressure (a mechanically stable packing at constant `P_a`, Dagois-Bohy et al. 2012),
+//! and the dynamics that lead there are not part of what is measured. Here the energy is
+//! `U = Σ ½ k_n δ²` over contacts, whose force is exactly the paper's elastic term (the damping
+//! term vanishes at rest), and the variables are the particle positions in a reference cell and
+//! the strain of the cell.
+//!
+//! **Variables.** With `H_ref` the cell at the last restart and `A = I + ε` (ε upper triangular,
+//! so the cell stays in LAMMPS's restricted triclinic form), a particle at reference position `u`
+//! sits at `x = lo + A (u − lo)` in the cell `A H_ref`. The gradient is
+//! `∂H/∂u_i = −Aᵀ F_i` and `∂H/∂ε_αβ = [(p_a V I − W) A^{−T}]_αβ` (α ≤ β), with `W` the pair
+//! virial `Σ r_ij ⊗ F_ij`: it vanishes exactly when every component of the virial pressure
+//! tensor `W/V` equals `p_a δ_αβ`, the paper's target (diagonal `p_a`, off-diagonal 0).
+//!
+//! **Minimiser.** L-BFGS (Nocedal 1980) with a diagonal preconditioner: a particle with `z`
+//! contacts gets the stiffness `k_n max(z/d, 1)`, the cell strain its affine stiffness
+//! `Σ k_n (r_α/r)² r_β²` over contacts (never below `p_a V / ε_max`, so that a dilute cell, which
+//! has no stiffness yet, compresses at the strain cap). Broad size distributions give contact
+//! numbers from `d + 1` to thousands; without the preconditioner the large particles set the
+//! step and the small ones barely move. Each iteration caps the largest particle move at
+//! `δ_max D_min` and the largest strain at `ε_max`, then backtracks (Armijo) on the enthalpy,
+//! computed as `U + p_a V_ref (det A − 1)` with `det A − 1` summed from `ln(1 + ε_αα)` so that
+//! its last digits survive at `p_a = 10⁻⁶`. The reference is renewed (and the history cleared)
+//! when the strain since the last restart exceeds [`RESTART_STRAIN`] or the contact count
+//! has changed by more than a tenth.
+//!
+//! **Halt.** Every stress component within `tol_p · p_a` of its target and
+//! `max_i |F_i| / (p_a D_i^(d−1)) < tol_f` over all particles (rattlers included: they must have
+//! left their contacts or balanced them).
+//!
+//! **Where it breaks.** A particle move of more than one smallest diameter per iteration
+//! lets particles pass through each other, and a strain step above 0.1 moves the largest
+//! particles through their neighbors: both caps are refused beyond those values. An input whose
+//! particles already overlap by more than `overlap_fraction` of the smaller diameter is refused
+//! (it is not a packing; a minimiser would push such pairs apart in an arbitrary direction), and a
+//! run whose line search can no longer lower the enthalpy while the halt test still fails stops
+//! with the residual it reached instead of reporting a jammed state.
+
+use serde::{Deserialize, Serialize};
+
+use crate::dem::engine::ThermoRow;
+use crate::error::{Error, Result};
+use crate::packing::Packing;
+
+mod lbfgs;
+mod minimizer;
+
+pub use lbfgs::Lbfgs;
+pub use minimizer::{MinimizeTiming, Minimizer};
+
+/// Strain since the last restart beyond which the reference cell is renewed.
+pub const RESTART_STRAIN: f64 = 0.02;
+/// Largest accepted particle move per iteration, in smallest diameters.
+pub const MAX_DISPLACEMENT_LIMIT: f64 = 1.0;
+/// Largest accepted strain step per iteration.
+pub const MAX_STRAIN_LIMIT: f64 = 0.1;
+/// Iterations between renewals of the preconditioner (contacts form and open as the packing
+/// rearranges; a stale preconditioner lets the large particles set the step again).
+pub const PRECONDITION_EVERY: u64 = 50;
+/// Armijo constant of the line search.
+const ARMIJO: f64 = 1e-4;
+/// Line-search trials before the history is dropped.
+const MAX_TRIALS: usize = 30;
+/// Consecutive failed line searches (from steepest descent) before the run gives up.
+const MAX_STALLS: usize = 3;
+
+/// Parameters of a minimisation jam.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MinimizeParams {
+    /// Applied pressure `p_a`.
+    pub pressure: f64,
+    /// Relative tolerance on every stress component.
+    pub tol_p: f64,
+    /// Tolerance on `max_i |F_i| / (p_a D_i^(d−1))`.
+    pub tol_f: f64,
+    /// Upper bound on force evaluations.
+    pub max_evaluations: u64,
+    /// L-BFGS corrections kept.
+    pub memory: usize,
+    /// Largest particle move per iteration, in units of the smallest diameter.
+    pub max_displacement: f64,
+    /// Largest strain step per iteration.
+    pub max_strain: f64,
+    /// Verlet skin of the neighbor list.
+    pub skin: f64,
+    /// Normal spring stiffness `k_n`.
+    pub kn: f64,
+    /// Thermo row, progress report and checkpoint opportunity every this many iterations.
+    pub thermo_every: u64,
+    /// Refuse inputs with an overlap beyond this fraction of the smaller diameter.
+    pub overlap_fraction: f64,
+    /// The cell is a degree of freedom (enthalpy at `p_a`); false minimises the energy `U` in
+    /// the fixed input cell (the halt then tests the force balance only).
+    pub cell_free: bool,
+}
+
+impl MinimizeParams {
+    /// Defaults at pressure `p_a` with the paper's tolerance on the stresses.
+    pub fn new(pressure: f64) -> Self {
+        MinimizeParams {
+            pressure,
+            tol_p: 1e-3,
+            tol_f: 1e-3,
+            max_evaluations: 2_000_000,
+            memory: 10,
+            max_displacement: 0.5,
+            max_strain: 0.05,
+            skin: 0.5,
+            kn: 1.0,
+            thermo_every: 100,
+            overlap_fraction: 0.5,
+            cell_free: true,
+        }
+    }
+
+    /// Defaults with the pressure, stress tolerance, skin and stiffness of a jam's parameters.
+    pub fn for_jam(j: &crate::protocol::JamParams) -> Self {
+        let mut p = MinimizeParams::new(j.pressure);
+        p.tol_p = j.tol_p;
+        p.skin = j.skin;
+        p.kn = j.kn;
+        p
+    }
+
+    /// Refuses values outside the range where the method is defined.
+    pub fn validate(&self) -> Result<()> {
+        let pos = crate::protocol::require_positive;
+        pos("--pressure", self.pressure)?;
+        pos("--tol-p", self.tol_p)?;
+        pos("--tol-f", self.tol_f)?;
+        pos("--kn", self.kn)?;
+        pos("--max-displacement", self.max_displacement)?;
+        pos("--max-strain", self.max_strain)?;
+        if !(self.skin.is_finite() && self.skin > 0.0) {
+            return Err(Error::Param(format!(
+                "--skin {} must be > 0 (the minimiser moves particles between list builds)",
+                self.skin
+            )));
+        }
+        if self.max_displacement > MAX_DISPLACEMENT_LIMIT {
+            return Err(Error::Param(format!(
+                "--max-displacement {} is beyond the minimiser's step cap {MAX_DISPLACEMENT_LIMIT} \
+                 (in smallest diameters): a larger move per iteration lets particles pass through \
+                 each other and the minimum found is not the packing's; use 0.5",
+                self.max_displacement
+            )));
+        }
+        if self.max_strain > MAX_STRAIN_LIMIT {
+            return Err(Error::Param(format!(
+                "--max-strain {} is beyond the minimiser's strain cap {MAX_STRAIN_LIMIT}: one \
+                 such step moves the largest particles through their neighbors; use 0.05",
+                self.max_strain
+            )));
+        }
+        if self.memory == 0 || self.memory > 100 {
+            return Err(Error::Param(format!(
+                "--memory {} must be between 1 and 100 L-BFGS corrections (10 is usual)",
+                self.memory
+            )));
+        }
+        if self.thermo_every == 0 {
+            return Err(Error::Param("--thermo-every must be ≥ 1".into()));
+        }
+        if !(self.overlap_fraction > 0.0 && self.overlap_fraction <= 1.0) {
+            return Err(Error::Param(format!(
+                "overlap fraction {} must be in (0, 1]",
+                self.overlap_fraction
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// One row of the minimiser's thermo table.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MinimizeRow {
+    pub iteration: u64,
+    pub evaluations: u64,
+    /// Elastic energy per particle.
+    pub energy: f64,
+    /// Virial pressure tensor, LAMMPS order (xx, yy, zz, xy, xz, yz).
+    pub pressure: [f64; 6],
+    /// Packing fraction ρ.
+    pub rho: f64,
+    pub lengths: Vec<f64>,
+    pub tilts: Vec<f64>,
+    /// `max_i |F_i| / (p_a D_i^(d−1))`.
+    pub residual: f64,
+    pub contacts: usize,
+    /// Pressure part of the halt test.
+    pub okp: bool,
+}
+
+impl MinimizeRow {
+    /// Column names of `thermo.csv` (pressure and box columns as the decks name them).
+    pub fn columns(dim: usize) -> Vec<String> {
+        let mut c: Vec<String> = ["Iter", "Evals", "u_atom"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        c.extend(ThermoRow::state_columns(dim, "rho"));
+        c.extend(
+            ["residual", "contacts", "okp"]
+                .iter()
+                .map(|s| s.to_string()),
+        );
+        c
+    }
+
+    /// Values in the order of [`MinimizeRow::columns`].
+    pub fn values(&self, dim: usize) -> Vec<f64> {
+        let mut v = vec![self.iteration as f64, self.evaluations as f64, self.energy];
+        v.extend(ThermoRow::state_values(
+            dim,
+            &self.pressure,
+            self.rho,
+            &self.lengths,
+            &self.tilts,
+        ));
+        v.push(self.residual);
+        v.push(self.contacts as f64);
+        v.push(if self.okp { 1.0 } else { 0.0 });
+        v
+    }
+}
+
+/// How a minimisation ended.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MinimizeSummary {
+    /// The halt test passed.
+    pub halted: bool,
+    pub iterations: u64,
+    pub evaluations: u64,
+    pub restarts: u64,
+    pub neighbor_builds: u64,
+    /// Iterations whose step the displacement or strain cap shortened.
+    pub capped_steps: u64,
+    /// Evaluations spent on backtracking (rejected line-search trials).
+    pub backtracks: u64,
+    pub final_row: MinimizeRow,
+    /// Wall time of this process's part of the run, in seconds.
+    pub wall: f64,
+    /// How the wall time divides.
+    pub timing: MinimizeTiming,
+}
+
+/// What the minimiser tells whoever drives it.
+pub trait MinimizeObserver<const D: usize>: Send {
+    /// Every `thermo_every` iterations and at the end.
+    fn thermo(&mut self, _row: &MinimizeRow) -> Result<()> {
+        Ok(())
+    }
+    /// After each thermo row, with the state consistent; may save a checkpoint.
+    fn checkpoint(&mut self, _m: &Minimizer<D>) -> Result<()> {
+        Ok(())
+    }
+}
+
+/// An observer that does nothing.
+pub struct Quiet;
+impl<const D: usize> MinimizeObserver<D> for Quiet {}
+
+/// The serialisable state of a minimisation (everything a resumed run needs, bit for bit).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct MinimizeState {
+    pub params: MinimizeParams,
+    pub dim: usize,
+    /// Input index of each internal slot.
+    order: Vec<u32>,
+    ids: Vec<u64>,
+    types: Vec<u32>,
+    diam: Vec<f64>,
+    dens: Vec<f64>,
+    image: Vec<i32>,
+    lo: Vec<f64>,
+    h_ref: Vec<f64>,
+    /// Variables: reference positions (N·d), then the strain components.
+    z: Vec<f64>,
+    precond: Vec<f64>,
+    lbfgs: Lbfgs,
+    contacts_at_restart: usize,
+    iterations: u64,
+    evaluations: u64,
+    restarts: u64,
+    builds: u64,
+    stalls: usize,
+    capped: u64,
+    backtracks: u64,
+    halted: bool,
+    thermo: Vec<MinimizeRow>,
+    /// Positions and strain at the last neighbor build (the list is rebuilt from them on resume,
+    /// pair order included, so a resumed run continues bit for bit).
+    held: Vec<f64>,
+    held_a: Vec<f64>,
+}
+
+impl MinimizeState {
+    /// Iterations done.
+    pub fn iterations(&self) -> u64 {
+        self.iterations
+    }
+}
+
+/// The result of a minimisation jam.
+#[derive(Clone, Debug)]
+pub struct MinimizeOutcome<const D: usize> {
+    pub packing: Packing<D>,
+    pub summary: MinimizeSummary,
+}
+
+/// Jams `packing` at constant applied stress by enthalpy minimisation.
+pub fn jam<const D: usize>(
+    packing: &Packing<D>,
+    params: &MinimizeParams,
+    threads: usize,
+    obs: &mut dyn MinimizeObserver<D>,
+) -> Result<MinimizeOutcome<D>> {
+    let mut m = Minimizer::new(packing, params, threads)?;
+    let summary = m.run(obs)?;
+    Ok(MinimizeOutcome {
+        packing: m.packing()?,
+        summary,
+    })
+}
+
