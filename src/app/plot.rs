@@ -167,6 +167,9 @@ pub struct SeriesArgs {
     /// Logarithmic y axis.
     #[arg(long)]
     pub log_y: bool,
+    /// Logarithmic x axis.
+    #[arg(long)]
+    pub log_x: bool,
     /// All columns on one chart (default: one chart per column, `NAME_<column>.png`, when
     /// there are several).
     #[arg(long)]
@@ -470,14 +473,19 @@ fn run_series(args: SeriesArgs) -> anyhow::Result<()> {
         args.file.display(),
         names[xi]
     );
+    // a missing value (`nan`, e.g. a run that did not finish) leaves a gap; on a log axis so
+    // does a value ≤ 0
+    let keep = |v: f64, log: bool| v.is_finite() && (!log || v > 0.0);
     let series = |k: usize, c: usize| {
-        Series::new(
-            names[k].clone(),
-            x.clone(),
-            cols[k].clone().unwrap_or_default(),
-            Style::Line,
-        )
-        .with_color(c)
+        let (xs, ys): (Vec<f64>, Vec<f64>) = x
+            .iter()
+            .zip(cols[k].as_deref().unwrap_or_default())
+            .filter(|(a, b)| keep(**a, args.log_x) && keep(**b, args.log_y))
+            .map(|(a, b)| (*a, *b))
+            .unzip();
+        // a short table (a benchmark series) shows its points
+        let style = if x.len() <= 30 { Style::LinePoints } else { Style::Line };
+        Series::new(names[k].clone(), xs, ys, style).with_color(c)
     };
     if args.together || ys.len() == 1 {
         let title = if ys.len() == 1 {
@@ -490,7 +498,9 @@ fn run_series(args: SeriesArgs) -> anyhow::Result<()> {
         } else {
             ""
         };
-        let mut chart = Chart::new(title, names[xi].clone(), y_label).log_y(args.log_y);
+        let mut chart = Chart::new(title, names[xi].clone(), y_label)
+            .log_y(args.log_y)
+            .log_x(args.log_x);
         for (c, &k) in ys.iter().enumerate() {
             chart.push(series(k, c));
         }
@@ -518,7 +528,8 @@ fn run_series(args: SeriesArgs) -> anyhow::Result<()> {
                 names[xi].clone(),
                 names[k].clone(),
             )
-            .log_y(args.log_y);
+            .log_y(args.log_y)
+            .log_x(args.log_x);
             chart.push(series(k, c));
             chart.save(&path)?;
             println!("wrote {}", path.display());

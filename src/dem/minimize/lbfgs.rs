@@ -78,6 +78,28 @@ fn block_sum(blocks: impl IndexedParallelIterator<Item = f64>) -> f64 {
     parts.iter().sum()
 }
 
+/// The initial inverse-Hessian estimate `H₀` (symmetric positive definite).
+pub trait Preconditioner: Sync {
+    /// `v ← H₀ v`.
+    fn apply(&self, v: &mut [f64]);
+    /// `v · H₀ v`.
+    fn quad(&self, v: &[f64]) -> f64;
+}
+
+/// A diagonal `H₀`.
+pub struct Diagonal<'a>(pub &'a [f64]);
+
+impl Preconditioner for Diagonal<'_> {
+    fn apply(&self, v: &mut [f64]) {
+        v.par_iter_mut().zip(self.0.par_iter()).for_each(|(x, p)| *x *= p);
+    }
+    fn quad(&self, v: &[f64]) -> f64 {
+        block_sum(v.par_chunks(BLOCK).zip(self.0.par_chunks(BLOCK)).map(|(y, q)| {
+            y.iter().zip(q).map(|(a, b)| a * a * b).sum::<f64>()
+        }))
+    }
+}
+
 impl Lbfgs {
     /// An empty history that keeps `memory` pairs.
     pub fn new(memory: usize) -> Self {
@@ -105,8 +127,7 @@ impl Lbfgs {
     }
 
     /// Writes the search direction `−H g` into `d`.
-    pub fn direction(&mut self, g: &[f64], precond: &[f64], d: &mut Vec<f64>) {
-        let n = g.len();
+    pub fn direction(&mut self, g: &[f64], precond: &dyn Preconditioner, d: &mut Vec<f64>) {
         d.clear();
         d.extend_from_slice(g);
         let m = self.pairs.len();
@@ -122,43 +143,21 @@ impl Lbfgs {
                 sq = axpy_dot(d, -a, &self.pairs[i].y, w);
             }
         }
-        // scaled preconditioner, with the next y·r formed in the same pass
+        // the preconditioner, scaled to the newest pair's curvature
         let gamma = match self.pairs.back() {
-            Some(p) => {
-                let yhy = block_sum(p.y.par_chunks(BLOCK).zip(precond.par_chunks(BLOCK)).map(
-                    |(y, q)| y.iter().zip(q).map(|(a, b)| a * a * b).sum::<f64>(),
-                ));
-                (1.0 / p.rho) / yhy
-            }
+            Some(p) => (1.0 / p.rho) / precond.quad(&p.y),
             None => 1.0,
         };
-        debug_assert_eq!(precond.len(), n);
-        let mut yr = if m > 0 {
-            let y0 = &self.pairs[0].y;
-            block_sum(
-                d.par_chunks_mut(BLOCK)
-                    .zip(precond.par_chunks(BLOCK))
-                    .zip(y0.par_chunks(BLOCK))
-                    .map(|((r, q), y)| {
-                        let mut s = 0.0;
-                        for ((v, p), w) in r.iter_mut().zip(q).zip(y) {
-                            *v *= gamma * p;
-                            s += *v * w;
-                        }
-                        s
-                    }),
-            )
-        } else {
-            d.par_iter_mut()
-                .zip(precond.par_iter())
-                .for_each(|(v, p)| *v *= gamma * p);
-            0.0
-        };
+        precond.apply(d);
+        d.par_iter_mut().for_each(|v| *v *= gamma);
         // second loop, oldest to newest
-        for i in 0..m {
-            let b = self.pairs[i].rho * yr;
-            let w = if i + 1 < m { &self.pairs[i + 1].y } else { &self.pairs[i].y };
-            yr = axpy_dot(d, self.alpha[i] - b, &self.pairs[i].s, w);
+        if m > 0 {
+            let mut yr = dot(&self.pairs[0].y, d);
+            for i in 0..m {
+                let b = self.pairs[i].rho * yr;
+                let w = if i + 1 < m { &self.pairs[i + 1].y } else { &self.pairs[i].y };
+                yr = axpy_dot(d, self.alpha[i] - b, &self.pairs[i].s, w);
+            }
         }
         d.par_iter_mut().for_each(|v| *v = -*v);
     }
@@ -263,7 +262,7 @@ mod tests {
             let mut g = op(&z);
             let mut d = Vec::new();
             for it in 0..10 {
-                h.direction(&g, &pre, &mut d);
+                h.direction(&g, &Diagonal(&pre), &mut d);
                 assert!(dot(&d, &g) < 0.0, "not a descent direction at {it}");
                 // exact line search on the quadratic
                 let ad = op(&d);
@@ -275,7 +274,7 @@ mod tests {
                 // H y must give s: apply the recursion to −y
                 let y: Vec<f64> = g1.iter().zip(&g).map(|(p, q)| p - q).collect();
                 let mut hy = Vec::new();
-                h.direction(&y, &pre, &mut hy);
+                h.direction(&y, &Diagonal(&pre), &mut hy);
                 for i in (0..n).step_by(97) {
                     let s = z1[i] - z[i];
                     assert!(
@@ -299,7 +298,7 @@ mod tests {
         assert!(h.update(&[0.0, 0.0], &[1.0, 0.0], &[0.0, 0.0], &[2.0, 0.0]));
         // with one pair and a unit preconditioner, the direction of g = y is −s
         let mut d = Vec::new();
-        h.direction(&[2.0, 0.0], &[1.0, 1.0], &mut d);
+        h.direction(&[2.0, 0.0], &Diagonal(&[1.0, 1.0]), &mut d);
         assert!((d[0] + 1.0).abs() < 1e-15 && d[1].abs() < 1e-15);
     }
 }
