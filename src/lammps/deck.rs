@@ -260,6 +260,43 @@ pub fn fixed_box_deck(params: &JamParams, d_min: f64, d_max: f64, steps: u64) ->
     )
 }
 
+/// Name of the per-atom force dump [`static_deck`] writes.
+pub const STATIC_FORCES_DUMP: &str = "forces.dump";
+/// Prefix of the log line on which [`static_deck`] prints the pressure tensor.
+pub const STATIC_PRESSURE_LINE: &str = "STATIC: pressure";
+
+/// LAMMPS's own verdict on a state's statics: it reads `in.data`, sets every velocity to zero
+/// (so the dashpot adds nothing and the kinetic part of no tensor matters), evaluates the
+/// paper's elastic force law (`gran/hooke` with `k_n`, `γ_n = 0`, no tangential spring) with
+/// `run 0`, dumps `id diameter fx fy fz` to [`STATIC_FORCES_DUMP`] and prints the virial-only
+/// pressure tensor `xx yy zz xy xz yz` on a [`STATIC_PRESSURE_LINE`] line, all with `%.17g`
+/// so that nothing is lost to the text. Runs in both builds and either dimension.
+pub fn static_deck(dim: usize, kn: f64, skin: f64, d_min: f64, d_max: f64) -> String {
+    let b: Vec<String> = collection_bounds(d_min, d_max)
+        .iter()
+        .map(|&x| num(x))
+        .collect();
+    let p: Vec<String> = (1..=6).map(|k| format!("$(c_P[{k}]:%.17g)")).collect();
+    format!(
+        "units lj\natom_style sphere\ndimension {dim}\nboundary p p p\nread_data in.data\n\
+         velocity all set 0.0 0.0 0.0\n\
+         neighbor {} multi\nneigh_modify delay 0 every 1 check yes collection/interval {} {}\n\
+         comm_modify mode multi vel yes reduce/multi\n\
+         pair_style gran/hooke {} 0.0 0.0 0.0 0.0 0\npair_coeff * *\n\
+         compute P all pressure NULL virial\n\
+         thermo_style custom step c_P[1] c_P[2] c_P[3] c_P[4] c_P[5] c_P[6]\n\
+         thermo_modify norm no format float %.17g\n\
+         dump f all custom 1 {STATIC_FORCES_DUMP} id diameter fx fy fz\n\
+         dump_modify f format float %.17g sort id\nrun 0\n\
+         print \"{STATIC_PRESSURE_LINE} {}\"\n",
+        num(skin),
+        b.len(),
+        b.join(" "),
+        num(kn),
+        p.join(" "),
+    )
+}
+
 /// Placeholder name and its text.
 type Subs = Vec<(&'static str, String)>;
 
@@ -650,6 +687,19 @@ mod tests {
         let mut s = spec(Target::Lammps2021, 2);
         s.data = "my file.data".into();
         assert!(s.render().is_err());
+    }
+
+    #[test]
+    fn static_deck_evaluates_the_elastic_law_at_rest() {
+        let t = static_deck(2, 1.0, 0.3, 1.0, 4.0);
+        assert!(t.contains("dimension 2\n") && t.contains("velocity all set 0.0 0.0 0.0\n"));
+        assert!(t.contains("pair_style gran/hooke 1 0.0 0.0 0.0 0.0 0\n"));
+        assert!(t.contains("compute P all pressure NULL virial\n") && t.contains("run 0\n"));
+        assert!(t.contains(&format!(
+            "custom 1 {STATIC_FORCES_DUMP} id diameter fx fy fz"
+        )));
+        assert!(t.contains(&format!("{STATIC_PRESSURE_LINE} $(c_P[1]:%.17g)")));
+        assert!(!t.contains("fix") && !t.contains('@'));
     }
 
     #[test]
