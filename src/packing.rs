@@ -219,13 +219,20 @@ pub enum Masses {
 }
 
 impl Masses {
+    /// The exponent `e` of the per-atom density `D^e` in `dim` dimensions (the smallest
+    /// diameter is 1, so it keeps its paper mass). The LAMMPS decks write the same power
+    /// (`deck --masses`).
+    pub fn density_exponent(self, dim: usize) -> i32 {
+        match self {
+            Masses::Paper => 0,
+            Masses::Surface => dim as i32 - 4,
+            Masses::Equal => -3,
+        }
+    }
+
     /// The LAMMPS per-atom density of a particle of diameter `d` in `dim` dimensions.
     pub fn density(self, d: f64, dim: usize) -> f64 {
-        match self {
-            Masses::Paper => 1.0,
-            Masses::Surface => d.powi(dim as i32 - 4),
-            Masses::Equal => d.powi(-3),
-        }
+        d.powi(self.density_exponent(dim))
     }
 
     /// Sets the densities of `packing` to this choice.

@@ -302,6 +302,7 @@ fn deck_runs_unchanged_under_mpirun_with_two_ranks() {
         d_max: 3.0,
         data: "in.data".into(),
         out: "jam".into(),
+        masses: None,
     };
     let out = lmp
         .run(&spec.render().unwrap(), dir.path(), &[], 2)
@@ -340,5 +341,74 @@ fn deck_runs_unchanged_under_mpirun_with_two_ranks() {
     assert!((q1.cell.volume() / q.cell.volume() - 1.0).abs() < 1e-9);
     for a in 0..3 {
         assert!((q1.cell.lengths()[a] - q.cell.lengths()[a]).abs() < 1e-9 * q.cell.lengths()[a]);
+    }
+}
+
+/// `deck --masses`: the masses LAMMPS itself holds after the deck's `set` lines (its `mass`
+/// dump column), whatever densities the data file carried, are the formula of the choice:
+/// paper `π D³/6`, surface `π D^(d−1)/6`, equal `π/6` — in both builds and both dimensions.
+#[test]
+fn deck_masses_are_the_formula_in_both_builds() {
+    use powerjam::packing::Masses;
+    let pi6 = std::f64::consts::PI / 6.0;
+    for target in [Target::Lammps2021, Target::Lammps2024] {
+        let lmp = lammps(target);
+        for dim in [2usize, 3] {
+            for (masses, law) in [
+                (Masses::Surface, dim as i32 - 1),
+                (Masses::Equal, 0),
+                (Masses::Paper, 3),
+            ] {
+                let dir = tempfile::tempdir().unwrap();
+                // the file's densities are none of the choices: the deck must replace them
+                let (spec, n) = if dim == 2 {
+                    let mut p = packing::<2>(2.5, 5.0, 60, 5, 0.3, 11);
+                    p.densities.iter_mut().for_each(|r| *r = 2.5);
+                    write_data(&dir.path().join("in.data"), &p, "t").unwrap();
+                    let s = DeckSpec::for_packing(
+                        target,
+                        JamParams::paper(2, 1e-4),
+                        NeighborStyle::Multi,
+                        &p,
+                    );
+                    (s, p.len())
+                } else {
+                    let mut p = packing::<3>(3.3, 5.0, 60, 3, 0.2, 12);
+                    p.densities.iter_mut().for_each(|r| *r = 2.5);
+                    write_data(&dir.path().join("in.data"), &p, "t").unwrap();
+                    let s = DeckSpec::for_packing(
+                        target,
+                        JamParams::paper(3, 1e-4),
+                        NeighborStyle::Multi,
+                        &p,
+                    );
+                    (s, p.len())
+                };
+                let mut spec = spec;
+                spec.masses = Some(masses);
+                spec.params.max_steps = 10;
+                let deck = spec.render().unwrap()
+                    + "write_dump all custom masses.dump id diameter mass modify format float %.17g\n";
+                let what = format!("{} {dim}d {masses:?}", target.name());
+                lmp.run(&deck, dir.path(), &[], 1)
+                    .unwrap_or_else(|e| panic!("{what}: {e}"));
+                let dump = std::fs::read_to_string(dir.path().join("masses.dump")).unwrap();
+                let rows: Vec<Vec<f64>> = dump
+                    .lines()
+                    .skip(9)
+                    .map(|l| l.split_whitespace().map(|s| s.parse().unwrap()).collect())
+                    .collect();
+                assert_eq!(rows.len(), n, "{what}");
+                for r in rows {
+                    let (d, m) = (r[1], r[2]);
+                    let want = pi6 * d.powi(law);
+                    assert!(
+                        (m / want - 1.0).abs() < 1e-14,
+                        "{what}: atom {} of diameter {d} has mass {m}, the formula {want}",
+                        r[0]
+                    );
+                }
+            }
+        }
     }
 }

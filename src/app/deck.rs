@@ -103,6 +103,11 @@ pub struct Args {
     /// Output prefix the deck writes (PREFIX.data, PREFIX.dump); `-var out` overrides it.
     #[arg(long, default_value = "jam")]
     pub out: String,
+    /// Set every particle's density in the deck, after read_data, overriding the data file's
+    /// (default: keep the data file's). Masses set the speed of the damped dynamics, not the
+    /// jammed state; `surface` reaches the halt in fewer steps.
+    #[arg(long, value_enum)]
+    pub masses: Option<crate::packing::Masses>,
     #[command(flatten)]
     pub protocol: ProtocolArgs,
     /// Deck file to write.
@@ -187,6 +192,7 @@ pub fn spec(args: &Args) -> anyhow::Result<DeckSpec> {
         d_max,
         data,
         out: args.out.clone(),
+        masses: args.masses,
     };
     spec.validate()?;
     Ok(spec)

@@ -18,11 +18,15 @@
 //!   `fix halt … error continue` so the final `write_data` and the contact/rattler pass still run.
 //! * `neighbor multi` with `collection/interval` bounds given as diameters, the last one at or
 //!   above the largest diameter; `comm_modify vel yes` because granular pairs need ghost velocities.
+//! * Masses (`deck --masses`): `set group all density v_…` from the radius; 2021 has no `radius`
+//!   atom-variable keyword and refuses a per-atom compute in a variable before the first run, so
+//!   the radius comes from `fix store/state 0 radius` (stored when the fix is defined).
 
 use serde::Serialize;
 
 use crate::error::{Error, Result};
 use crate::lammps::runner::Target;
+use crate::packing::Masses;
 use crate::protocol::{HaltKe, JamParams};
 
 const TEMPLATE_2021: &str = include_str!("../../lammps_inputs/jam-2021.lmp");
@@ -51,6 +55,10 @@ pub struct DeckSpec {
     pub data: String,
     /// Default output prefix (`-var out PREFIX` overrides it): `PREFIX.data`, `PREFIX.dump`.
     pub out: String,
+    /// Per-particle densities the deck sets right after `read_data`, overriding the data
+    /// file's (`None`: the data file's densities stand, and the deck has no `set` line).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub masses: Option<Masses>,
 }
 
 /// Ratio between consecutive collection bounds (LAMMPS `collection/interval`).
@@ -108,6 +116,7 @@ impl DeckSpec {
             d_max: d.iter().copied().fold(0.0, f64::max),
             data: "in.data".into(),
             out: "jam".into(),
+            masses: None,
         }
     }
 
@@ -149,6 +158,7 @@ impl DeckSpec {
         subs.extend(dimension_subs(self.params.dim));
         subs.extend(tensor_subs(self.params.dim));
         subs.extend(trajectory_subs(self.params.dump_every));
+        subs.extend(masses_subs(self.masses, self.params.dim));
         let template = match self.target {
             Target::Lammps2021 => {
                 subs.extend(controller_2021(self.params.dim));
@@ -359,6 +369,42 @@ fn tensor_subs(d: usize) -> Subs {
         ("FINAL_P", finalp.join(" ")),
         ("FINAL_BOX", finalbox.join(" ")),
     ]
+}
+
+/// The deck's mass choice: every particle's density set from its diameter right after
+/// `read_data`, to `D^e` with `e` from [`Masses::density_exponent`] (σ = 1). `set … density`
+/// gives `M = density · (4/3)π r³` in 2d as well, as `read_data` does, so the masses are those
+/// of `generate --masses`. LAMMPS 2021 has no `radius` atom-variable keyword and refuses a
+/// per-atom compute in a variable before the first run, so the radius is taken by
+/// `fix store/state 0`, which stores it when the fix is defined; both builds accept this.
+fn masses_subs(masses: Option<Masses>, dim: usize) -> Subs {
+    let Some(m) = masses else {
+        return vec![("MASSES", String::new())];
+    };
+    let (name, law) = match m {
+        Masses::Paper => ("paper", "unit density, M = pi D^3/6"),
+        Masses::Surface => ("surface", "M ~ D^(d-1), density D^(d-4)"),
+        Masses::Equal => ("equal", "M = pi/6 for all, density D^-3"),
+    };
+    let e = m.density_exponent(dim);
+    let set = if e == 0 {
+        "set             group all density 1.0\n".to_string()
+    } else {
+        format!(
+            "fix             rad0 all store/state 0 radius   # the radius now (N = 0: stored at definition)\n\
+             variable        massdens atom (2.0*f_rad0)^({e})\n\
+             set             group all density v_massdens\n\
+             variable        massdens delete\n\
+             unfix           rad0\n"
+        )
+    };
+    vec![(
+        "MASSES",
+        format!(
+            "\n# masses '{name}': {law}, in place of the data file's densities\n\
+             # (they set the speed of the damped dynamics, not the jammed state)\n{set}"
+        ),
+    )]
 }
 
 /// The trajectory dump, when one is asked for.
@@ -624,6 +670,7 @@ mod tests {
             d_max: 50.0,
             data: "in.data".into(),
             out: "jam".into(),
+            masses: None,
         }
     }
 
@@ -674,6 +721,33 @@ mod tests {
         assert!(t.contains("dump            traj all custom 500"));
         assert!(t.contains("neighbor        0.3 bin"));
         assert!(t.contains("comm_modify     vel yes"));
+    }
+
+    #[test]
+    fn masses_are_set_only_when_asked() {
+        for target in [Target::Lammps2021, Target::Lammps2024] {
+            let plain = spec(target, 3).render().unwrap();
+            assert!(!plain.contains("density") && !plain.contains("store/state"));
+            for (dim, m, e) in [
+                (3, Masses::Surface, "-1"),
+                (2, Masses::Surface, "-2"),
+                (2, Masses::Equal, "-3"),
+            ] {
+                let mut s = spec(target, dim);
+                s.masses = Some(m);
+                let t = s.render().unwrap();
+                assert!(t.contains(&format!("(2.0*f_rad0)^({e})\n")), "{t}");
+                // set before anything reads a mass: the neighbor setup and the pair style
+                let set = t
+                    .find("set             group all density v_massdens")
+                    .unwrap();
+                assert!(set > t.find("read_data").unwrap() && set < t.find("pair_style").unwrap());
+            }
+            let mut s = spec(target, 2);
+            s.masses = Some(Masses::Paper);
+            let t = s.render().unwrap();
+            assert!(t.contains("set             group all density 1.0\n") && !t.contains("rad0"));
+        }
     }
 
     #[test]
