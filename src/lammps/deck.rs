@@ -18,11 +18,15 @@
 //!   `fix halt … error continue` so the final `write_data` and the contact/rattler pass still run.
 //! * `neighbor multi` with `collection/interval` bounds given as diameters, the last one at or
 //!   above the largest diameter; `comm_modify vel yes` because granular pairs need ghost velocities.
+//! * Masses (`deck --masses`): `set group all density v_…` from the radius; 2021 has no `radius`
+//!   atom-variable keyword and refuses a per-atom compute in a variable before the first run, so
+//!   the radius comes from `fix store/state 0 radius` (stored when the fix is defined).
 
 use serde::Serialize;
 
 use crate::error::{Error, Result};
 use crate::lammps::runner::Target;
+use crate::packing::Masses;
 use crate::protocol::{HaltKe, JamParams};
 
 const TEMPLATE_2021: &str = include_str!("../../lammps_inputs/jam-2021.lmp");
@@ -51,6 +55,10 @@ pub struct DeckSpec {
     pub data: String,
     /// Default output prefix (`-var out PREFIX` overrides it): `PREFIX.data`, `PREFIX.dump`.
     pub out: String,
+    /// Per-particle densities the deck sets right after `read_data`, overriding the data
+    /// file's (`None`: the data file's densities stand, and the deck has no `set` line).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub masses: Option<Masses>,
 }
 
 /// Ratio between consecutive collection bounds (LAMMPS `collection/interval`).
@@ -108,6 +116,7 @@ impl DeckSpec {
             d_max: d.iter().copied().fold(0.0, f64::max),
             data: "in.data".into(),
             out: "jam".into(),
+            masses: None,
         }
     }
 
@@ -149,6 +158,7 @@ impl DeckSpec {
         subs.extend(dimension_subs(self.params.dim));
         subs.extend(tensor_subs(self.params.dim));
         subs.extend(trajectory_subs(self.params.dump_every));
+        subs.extend(masses_subs(self.masses, self.params.dim));
         let template = match self.target {
             Target::Lammps2021 => {
                 subs.extend(controller_2021(self.params.dim));
@@ -260,6 +270,43 @@ pub fn fixed_box_deck(params: &JamParams, d_min: f64, d_max: f64, steps: u64) ->
     )
 }
 
+/// Name of the per-atom force dump [`static_deck`] writes.
+pub const STATIC_FORCES_DUMP: &str = "forces.dump";
+/// Prefix of the log line on which [`static_deck`] prints the pressure tensor.
+pub const STATIC_PRESSURE_LINE: &str = "STATIC: pressure";
+
+/// LAMMPS's own verdict on a state's statics: it reads `in.data`, sets every velocity to zero
+/// (so the dashpot adds nothing and the kinetic part of no tensor matters), evaluates the
+/// paper's elastic force law (`gran/hooke` with `k_n`, `γ_n = 0`, no tangential spring) with
+/// `run 0`, dumps `id diameter fx fy fz` to [`STATIC_FORCES_DUMP`] and prints the virial-only
+/// pressure tensor `xx yy zz xy xz yz` on a [`STATIC_PRESSURE_LINE`] line, all with `%.17g`
+/// so that nothing is lost to the text. Runs in both builds and either dimension.
+pub fn static_deck(dim: usize, kn: f64, skin: f64, d_min: f64, d_max: f64) -> String {
+    let b: Vec<String> = collection_bounds(d_min, d_max)
+        .iter()
+        .map(|&x| num(x))
+        .collect();
+    let p: Vec<String> = (1..=6).map(|k| format!("$(c_P[{k}]:%.17g)")).collect();
+    format!(
+        "units lj\natom_style sphere\ndimension {dim}\nboundary p p p\nread_data in.data\n\
+         velocity all set 0.0 0.0 0.0\n\
+         neighbor {} multi\nneigh_modify delay 0 every 1 check yes collection/interval {} {}\n\
+         comm_modify mode multi vel yes reduce/multi\n\
+         pair_style gran/hooke {} 0.0 0.0 0.0 0.0 0\npair_coeff * *\n\
+         compute P all pressure NULL virial\n\
+         thermo_style custom step c_P[1] c_P[2] c_P[3] c_P[4] c_P[5] c_P[6]\n\
+         thermo_modify norm no format float %.17g\n\
+         dump f all custom 1 {STATIC_FORCES_DUMP} id diameter fx fy fz\n\
+         dump_modify f format float %.17g sort id\nrun 0\n\
+         print \"{STATIC_PRESSURE_LINE} {}\"\n",
+        num(skin),
+        b.len(),
+        b.join(" "),
+        num(kn),
+        p.join(" "),
+    )
+}
+
 /// Placeholder name and its text.
 type Subs = Vec<(&'static str, String)>;
 
@@ -322,6 +369,42 @@ fn tensor_subs(d: usize) -> Subs {
         ("FINAL_P", finalp.join(" ")),
         ("FINAL_BOX", finalbox.join(" ")),
     ]
+}
+
+/// The deck's mass choice: every particle's density set from its diameter right after
+/// `read_data`, to `D^e` with `e` from [`Masses::density_exponent`] (σ = 1). `set … density`
+/// gives `M = density · (4/3)π r³` in 2d as well, as `read_data` does, so the masses are those
+/// of `generate --masses`. LAMMPS 2021 has no `radius` atom-variable keyword and refuses a
+/// per-atom compute in a variable before the first run, so the radius is taken by
+/// `fix store/state 0`, which stores it when the fix is defined; both builds accept this.
+fn masses_subs(masses: Option<Masses>, dim: usize) -> Subs {
+    let Some(m) = masses else {
+        return vec![("MASSES", String::new())];
+    };
+    let (name, law) = match m {
+        Masses::Paper => ("paper", "unit density, M = pi D^3/6"),
+        Masses::Surface => ("surface", "M ~ D^(d-1), density D^(d-4)"),
+        Masses::Equal => ("equal", "M = pi/6 for all, density D^-3"),
+    };
+    let e = m.density_exponent(dim);
+    let set = if e == 0 {
+        "set             group all density 1.0\n".to_string()
+    } else {
+        format!(
+            "fix             rad0 all store/state 0 radius   # the radius now (N = 0: stored at definition)\n\
+             variable        massdens atom (2.0*f_rad0)^({e})\n\
+             set             group all density v_massdens\n\
+             variable        massdens delete\n\
+             unfix           rad0\n"
+        )
+    };
+    vec![(
+        "MASSES",
+        format!(
+            "\n# masses '{name}': {law}, in place of the data file's densities\n\
+             # (they set the speed of the damped dynamics, not the jammed state)\n{set}"
+        ),
+    )]
 }
 
 /// The trajectory dump, when one is asked for.
@@ -587,6 +670,7 @@ mod tests {
             d_max: 50.0,
             data: "in.data".into(),
             out: "jam".into(),
+            masses: None,
         }
     }
 
@@ -640,6 +724,33 @@ mod tests {
     }
 
     #[test]
+    fn masses_are_set_only_when_asked() {
+        for target in [Target::Lammps2021, Target::Lammps2024] {
+            let plain = spec(target, 3).render().unwrap();
+            assert!(!plain.contains("density") && !plain.contains("store/state"));
+            for (dim, m, e) in [
+                (3, Masses::Surface, "-1"),
+                (2, Masses::Surface, "-2"),
+                (2, Masses::Equal, "-3"),
+            ] {
+                let mut s = spec(target, dim);
+                s.masses = Some(m);
+                let t = s.render().unwrap();
+                assert!(t.contains(&format!("(2.0*f_rad0)^({e})\n")), "{t}");
+                // set before anything reads a mass: the neighbor setup and the pair style
+                let set = t
+                    .find("set             group all density v_massdens")
+                    .unwrap();
+                assert!(set > t.find("read_data").unwrap() && set < t.find("pair_style").unwrap());
+            }
+            let mut s = spec(target, 2);
+            s.masses = Some(Masses::Paper);
+            let t = s.render().unwrap();
+            assert!(t.contains("set             group all density 1.0\n") && !t.contains("rad0"));
+        }
+    }
+
+    #[test]
     fn impossible_combinations_are_refused() {
         let mut s = spec(Target::Lammps2021, 3);
         s.params.halt_ke = HaltKe::Backbone;
@@ -650,6 +761,19 @@ mod tests {
         let mut s = spec(Target::Lammps2021, 2);
         s.data = "my file.data".into();
         assert!(s.render().is_err());
+    }
+
+    #[test]
+    fn static_deck_evaluates_the_elastic_law_at_rest() {
+        let t = static_deck(2, 1.0, 0.3, 1.0, 4.0);
+        assert!(t.contains("dimension 2\n") && t.contains("velocity all set 0.0 0.0 0.0\n"));
+        assert!(t.contains("pair_style gran/hooke 1 0.0 0.0 0.0 0.0 0\n"));
+        assert!(t.contains("compute P all pressure NULL virial\n") && t.contains("run 0\n"));
+        assert!(t.contains(&format!(
+            "custom 1 {STATIC_FORCES_DUMP} id diameter fx fy fz"
+        )));
+        assert!(t.contains(&format!("{STATIC_PRESSURE_LINE} $(c_P[1]:%.17g)")));
+        assert!(!t.contains("fix") && !t.contains('@'));
     }
 
     #[test]
