@@ -127,8 +127,11 @@ mod tests {
         assert!((critical_dt(1.0, 1.0, 0.0) - 2.0).abs() < 1e-12);
     }
 
+    /// Unit spheres of unit density under the decks' contact law (`k_n = 1`, `γ_n = 0.5`):
+    /// `M_eff = m/2`, `Δt_c = (√(γ² + 4ω²) − γ)/ω² ≈ 0.90`, and the safe bound `Δt_c/√12`
+    /// still admits the decks' `Δt = 0.02` with a wide margin.
     #[test]
-    fn unit_spheres_match_the_design_figures() {
+    fn unit_spheres_admit_the_decks_time_step() {
         let m = std::f64::consts::PI / 6.0;
         let lim = time_step_limit(&[m, m, 2.0], 1.0, 0.5, 3);
         assert!((lim.meff_min - m / 2.0).abs() < 1e-15);
