@@ -7,6 +7,7 @@ mod dem_common;
 
 use dem_common::*;
 use powerjam::cell::Vector;
+use powerjam::dem::minimize::{MinimizeObserver, MinimizeParams, Minimizer, Quiet as MinQuiet};
 use powerjam::dem::{checkpoint, BarostatKind, Engine, EngineOptions, Observer};
 use powerjam::packing::Packing;
 use powerjam::protocol::{stable_tau, JamParams};
@@ -321,6 +322,67 @@ fn a_checkpoint_resumes_bit_for_bit() {
     assert!(e.contains("checksum"), "{e}");
     std::fs::write(&path, &bytes[..k]).unwrap();
     assert!(checkpoint::load::<3>(&path, None).is_err());
+    // the engine's state is saved whole: the dimension is in the header and is checked
+    let e = Engine::new(&pk, &prm, &EngineOptions::default()).unwrap();
+    checkpoint::save(&e, serde_json::Value::Null, &path).unwrap();
+    assert_eq!(checkpoint::dimension(&path).unwrap(), 3);
+    assert!(!checkpoint::is_minimizer(&path));
+    let e = checkpoint::load::<2>(&path, None)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("3d, expected 2d"), "{e}");
+    let e = checkpoint::load_minimizer(&path).err().unwrap().to_string();
+    assert!(e.contains("engine"), "{e}");
+}
+
+struct SaveMinAt {
+    iteration: u64,
+    path: std::path::PathBuf,
+}
+impl<const D: usize> MinimizeObserver<D> for SaveMinAt {
+    fn checkpoint(&mut self, m: &Minimizer<D>) -> powerjam::Result<()> {
+        if m.iterations() == self.iteration {
+            checkpoint::save_minimizer(m, serde_json::json!({"k": 2}), &self.path)?;
+        }
+        Ok(())
+    }
+}
+
+/// The minimiser's checkpoint goes through the same format as the engine's, and a resumed
+/// minimisation ends where the uninterrupted one does, bit for bit; neither kind loads as the
+/// other.
+#[test]
+fn a_minimizer_checkpoint_resumes_bit_for_bit() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("m.bin");
+    let pk = dilute::<2>(31, 120, 2.5, 3.0, 0.4);
+    let mut prm = MinimizeParams::new(1e-3);
+    prm.thermo_every = 20;
+    let mut whole = Minimizer::new(&pk, &prm, 1).unwrap();
+    let mut obs = SaveMinAt {
+        iteration: 60,
+        path: path.clone(),
+    };
+    whole.run(&mut obs).unwrap();
+    assert!(
+        whole.iterations() > 60,
+        "the run must outlast the checkpoint"
+    );
+    assert!(checkpoint::is_minimizer(&path));
+    assert_eq!(checkpoint::dimension(&path).unwrap(), 2);
+    let (dim, state, meta) = checkpoint::load_minimizer(&path).unwrap();
+    assert_eq!((dim, meta["k"].as_u64()), (2, Some(2)));
+    assert_eq!(state.iterations(), 60);
+    let mut resumed = Minimizer::<2>::from_state(state, 1).unwrap();
+    resumed.run(&mut MinQuiet).unwrap();
+    same_state(&whole.packing().unwrap(), &resumed.packing().unwrap());
+    assert_eq!(whole.thermo_rows(), resumed.thermo_rows());
+    let e = checkpoint::load::<2>(&path, None)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("minimiser"), "{e}");
 }
 
 #[test]

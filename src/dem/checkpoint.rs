@@ -1,375 +1,329 @@
-//! Checkpoints: the complete engine state, so that a resumed run continues bit for bit.
+//! Checkpoints: a run's whole state on disk, so that a resumed run continues bit for bit.
 //!
-//! Format (little endian): the magic `POWERJAM-DEM-CKPT`, a format version, the dimension, a
-//! JSON header (parameters, options, box, barostat state, counters, thermo rows and the caller's
-//! own metadata; floats in shortest round-trip form, parsed exactly), then every per-particle
-//! array as raw IEEE-754 bits, and an FNV-1a checksum of everything before it. Files are written
-//! with [`crate::output::write_atomic`], so a kill leaves the previous checkpoint intact.
+//! One format for the engine ([`crate::dem::engine::EngineState`]) and the minimiser
+//! ([`crate::dem::minimize::MinimizeState`]):
 //!
-//! The neighbor list is not stored: it is rebuilt from the positions and box held at its last
-//! build, which reproduces it exactly, pair order included.
+//! ```text
+//! POWERJAM-CKPT  kind (1 byte: E engine, M minimiser)  version (u32 LE)  dimension (u32 LE)
+//! postcard(state, metadata as JSON text)  CRC-32 of everything before it (u32 LE)
+//! ```
+//!
+//! postcard writes every float as its IEEE-754 bits, so nothing is rounded on the way; the
+//! metadata is the caller's own (e.g. how much of its trajectory file belongs to this state).
+//! A file is refused whole, never half-read: a foreign or older format, a damaged file (the
+//! checksum), a checkpoint of the other kind or dimension each get their own error. Files are
+//! written with [`crate::output::write_atomic`], so a kill leaves the previous checkpoint intact.
 
-use std::io::Write;
+use std::io::{Read, Write};
 use std::path::Path;
 
-use serde::{Deserialize, Serialize};
+use serde::de::DeserializeOwned;
+use serde::Serialize;
 
-use crate::cell::Vector;
-use crate::dem::barostat::Barostat;
-use crate::dem::domain::Domain;
-use crate::dem::engine::{Engine, EngineOptions, ThermoRow};
-use crate::dem::force::Particle;
+use crate::dem::engine::{Engine, EngineState};
+use crate::dem::minimize::{MinimizeState, Minimizer};
 use crate::error::{Error, Result};
 use crate::output::write_atomic;
-use crate::protocol::JamParams;
 
-const MAGIC: &[u8; 17] = b"POWERJAM-DEM-CKPT";
-const VERSION: u32 = 1;
+const MAGIC: &[u8; 13] = b"POWERJAM-CKPT";
+/// Format 1 was the engine's hand-written layout and the minimiser's unversioned one.
+const VERSION: u32 = 2;
+/// The magics of format 1, recognised only to say that such a file is too old.
+const OLD_MAGICS: [&[u8; 17]; 2] = [b"POWERJAM-DEM-CKPT", b"POWERJAM-MIN-CKPT"];
+const HEADER: usize = MAGIC.len() + 1 + 4 + 4;
+const CRC: usize = 4;
 
-#[derive(Serialize, Deserialize)]
-#[serde(bound = "")]
-struct Header<const D: usize> {
-    params: JamParams,
-    options: EngineOptions,
-    n: usize,
-    step: u64,
-    builds: u64,
-    halted: bool,
-    virial: [f64; 6],
-    mv2: f64,
-    domain: Domain<D>,
-    held_domain: Domain<D>,
-    barostat: Barostat<D>,
-    thermo: Vec<ThermoRow>,
-    limits: (f64, f64),
-    meta: serde_json::Value,
+/// Which run a checkpoint holds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kind {
+    /// The step-for-step engine (`--protocol paper`).
+    Engine,
+    /// The enthalpy minimiser (`--protocol minimize`).
+    Minimizer,
 }
 
-/// The engine state a checkpoint restores.
-pub(crate) struct Parts<const D: usize> {
-    pub p: Vec<Particle<D>>,
-    pub f: Vec<Vector<D>>,
-    pub held: Vec<Vector<D>>,
-    pub ids: Vec<u64>,
-    pub types: Vec<u32>,
-    pub diam: Vec<f64>,
-    pub dens: Vec<f64>,
-    pub orig: Vec<u32>,
-    pub image: Vec<[i32; D]>,
-    pub held_domain: Domain<D>,
-    pub domain: Domain<D>,
-    pub barostat: Barostat<D>,
-    pub step: u64,
-    pub virial: [f64; 6],
-    pub mv2: f64,
-    pub builds: u64,
-    pub thermo: Vec<ThermoRow>,
-    pub halted: bool,
-    pub limits: (f64, f64),
-}
-
-fn fnv1a(bytes: &[u8]) -> u64 {
-    let mut h: u64 = 0xcbf29ce484222325;
-    for &b in bytes {
-        h ^= b as u64;
-        h = h.wrapping_mul(0x100000001b3);
+impl Kind {
+    fn tag(self) -> u8 {
+        match self {
+            Kind::Engine => b'E',
+            Kind::Minimizer => b'M',
+        }
     }
-    h
-}
-
-struct Out(Vec<u8>);
-impl Out {
-    fn f(&mut self, v: f64) {
-        self.0.extend_from_slice(&v.to_bits().to_le_bytes());
+    fn from_tag(t: u8) -> Option<Self> {
+        match t {
+            b'E' => Some(Kind::Engine),
+            b'M' => Some(Kind::Minimizer),
+            _ => None,
+        }
     }
-    fn vecs<const D: usize>(&mut self, v: &[Vector<D>]) {
-        for x in v {
-            for a in 0..D {
-                self.f(x[a]);
-            }
+    fn word(self) -> &'static str {
+        match self {
+            Kind::Engine => "engine",
+            Kind::Minimizer => "minimiser",
+        }
+    }
+    fn name(self) -> &'static str {
+        match self {
+            Kind::Engine => "an engine (--protocol paper) run",
+            Kind::Minimizer => "a minimiser (--protocol minimize) run",
         }
     }
 }
 
-struct In<'a> {
-    b: &'a [u8],
-    at: usize,
-    path: &'a Path,
+/// What the fixed-size header of a checkpoint says.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Header {
+    pub kind: Kind,
+    pub dim: usize,
 }
-impl In<'_> {
-    fn take(&mut self, n: usize) -> Result<&[u8]> {
-        if self.at + n > self.b.len() {
-            return Err(Error::parse(
-                self.path,
-                0,
-                "checkpoint is truncated (shorter than its header says)",
-            ));
-        }
-        let s = &self.b[self.at..self.at + n];
-        self.at += n;
-        Ok(s)
+
+fn u32_at(b: &[u8], at: usize) -> u32 {
+    u32::from_le_bytes(b[at..at + 4].try_into().expect("four bytes"))
+}
+
+/// Parses the header at the start of `b` (the whole file or its first [`HEADER`] bytes).
+fn parse_header(path: &Path, b: &[u8]) -> Result<Header> {
+    if OLD_MAGICS.iter().any(|m| b.starts_with(&m[..])) {
+        return Err(Error::parse(
+            path,
+            0,
+            format!(
+                "a checkpoint in format 1, written by an older powerjam; this one reads format \
+                 {VERSION}: start again without --resume (or finish the run with the powerjam \
+                 that wrote it)"
+            ),
+        ));
     }
-    fn u64(&mut self) -> Result<u64> {
-        Ok(u64::from_le_bytes(self.take(8)?.try_into().unwrap()))
+    if b.len() < HEADER || &b[..MAGIC.len()] != MAGIC {
+        return Err(Error::parse(path, 0, "not a powerjam checkpoint"));
     }
-    fn u32(&mut self) -> Result<u32> {
-        Ok(u32::from_le_bytes(self.take(4)?.try_into().unwrap()))
+    let version = u32_at(b, MAGIC.len() + 1);
+    if version != VERSION {
+        return Err(Error::parse(
+            path,
+            0,
+            format!(
+                "checkpoint format {version}, but this powerjam reads format {VERSION}: start \
+                 again without --resume (or use the powerjam that wrote it)"
+            ),
+        ));
     }
-    fn f(&mut self) -> Result<f64> {
-        Ok(f64::from_bits(self.u64()?))
+    let kind = Kind::from_tag(b[MAGIC.len()]).ok_or_else(|| {
+        Error::parse(
+            path,
+            0,
+            "checkpoint of an unknown kind: the file is damaged; start again without --resume",
+        )
+    })?;
+    Ok(Header {
+        kind,
+        dim: u32_at(b, MAGIC.len() + 5) as usize,
+    })
+}
+
+/// Reads only the header of the checkpoint at `path`.
+pub fn header(path: &Path) -> Result<Header> {
+    let mut b = Vec::with_capacity(HEADER.max(OLD_MAGICS[0].len()));
+    std::fs::File::open(path)
+        .and_then(|f| f.take(b.capacity() as u64).read_to_end(&mut b))
+        .map_err(|e| Error::io(path, e))?;
+    parse_header(path, &b)
+}
+
+/// Writes `state` of a `dim`-dimensional run of `kind` to `path`, atomically, with `meta`.
+fn write<T: Serialize>(
+    path: &Path,
+    kind: Kind,
+    dim: usize,
+    state: &T,
+    meta: &serde_json::Value,
+) -> Result<()> {
+    let mut b = Vec::with_capacity(1 << 16);
+    b.extend_from_slice(MAGIC);
+    b.push(kind.tag());
+    b.extend_from_slice(&VERSION.to_le_bytes());
+    b.extend_from_slice(&(dim as u32).to_le_bytes());
+    let mut b = postcard::to_extend(&(state, meta.to_string()), b)
+        .map_err(|e| Error::External(format!("cannot encode the {} state: {e}", kind.word())))?;
+    let crc = crc32fast::hash(&b);
+    b.extend_from_slice(&crc.to_le_bytes());
+    write_atomic(path, |w| w.write_all(&b))
+}
+
+/// Reads a checkpoint of `kind` (and of dimension `dim` when `Some`): its dimension, state and
+/// the caller's metadata.
+fn read<T: DeserializeOwned>(
+    path: &Path,
+    kind: Kind,
+    dim: Option<usize>,
+) -> Result<(usize, T, serde_json::Value)> {
+    let b = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let head = parse_header(path, &b)?;
+    if b.len() < HEADER + CRC {
+        return Err(Error::parse(path, 0, "checkpoint is truncated"));
     }
-    fn vecs<const D: usize>(&mut self, n: usize) -> Result<Vec<Vector<D>>> {
-        (0..n)
-            .map(|_| {
-                let mut v = Vector::<D>::zeros();
-                for a in 0..D {
-                    v[a] = self.f()?;
-                }
-                Ok(v)
-            })
-            .collect()
+    let (body, crc) = b.split_at(b.len() - CRC);
+    if crc32fast::hash(body) != u32_at(crc, 0) {
+        return Err(Error::parse(
+            path,
+            0,
+            "checkpoint checksum mismatch: the file is damaged (or cut short); start again \
+             without --resume",
+        ));
     }
+    if head.kind != kind {
+        return Err(Error::parse(
+            path,
+            0,
+            format!(
+                "the checkpoint holds {}, not {}",
+                head.kind.name(),
+                kind.name()
+            ),
+        ));
+    }
+    if let Some(d) = dim.filter(|&d| d != head.dim) {
+        return Err(Error::parse(
+            path,
+            0,
+            format!("the checkpoint is {}d, expected {d}d", head.dim),
+        ));
+    }
+    let ((state, meta), rest): ((T, String), _) = postcard::take_from_bytes(&body[HEADER..])
+        .map_err(|e| Error::parse(path, 0, format!("cannot decode the checkpoint: {e}")))?;
+    if !rest.is_empty() {
+        return Err(Error::parse(path, 0, "checkpoint has trailing data"));
+    }
+    let meta = serde_json::from_str(&meta)
+        .map_err(|e| Error::parse(path, 0, format!("checkpoint metadata is not JSON: {e}")))?;
+    Ok((head.dim, state, meta))
 }
 
 /// Writes the engine's state to `path` (atomically), with `meta` stored alongside for the
-/// caller (e.g. how much of its trajectory file belongs to this state).
+/// caller.
 pub fn save<const D: usize>(
     engine: &Engine<D>,
     meta: serde_json::Value,
     path: &Path,
 ) -> Result<()> {
-    let header = Header::<D> {
-        params: engine.params.clone(),
-        options: engine.opts.clone(),
-        n: engine.len(),
-        step: engine.step,
-        builds: engine.builds,
-        halted: engine.halted,
-        virial: engine.virial,
-        mv2: engine.mv2,
-        domain: engine.domain,
-        held_domain: engine.held_domain,
-        barostat: engine.barostat.clone(),
-        thermo: engine.thermo.clone(),
-        limits: engine.limits,
-        meta,
-    };
-    let json = serde_json::to_vec(&header).map_err(|e| Error::External(e.to_string()))?;
-    let n = engine.len();
-    let mut o = Out(Vec::with_capacity(64 + json.len() + n * (12 * D + 6) * 8));
-    o.0.extend_from_slice(MAGIC);
-    o.0.extend_from_slice(&VERSION.to_le_bytes());
-    o.0.extend_from_slice(&(D as u32).to_le_bytes());
-    o.0.extend_from_slice(&(json.len() as u64).to_le_bytes());
-    o.0.extend_from_slice(&json);
-    for q in &engine.p {
-        for a in 0..D {
-            o.f(q.x[a]);
-        }
-        for a in 0..D {
-            o.f(q.v[a]);
-        }
-        o.f(q.radius);
-        o.f(q.mass);
-    }
-    o.vecs(&engine.f);
-    o.vecs(&engine.held);
-    for i in 0..n {
-        o.0.extend_from_slice(&engine.ids[i].to_le_bytes());
-        o.0.extend_from_slice(&engine.types[i].to_le_bytes());
-        o.f(engine.diam[i]);
-        o.f(engine.dens[i]);
-        o.0.extend_from_slice(&engine.orig[i].to_le_bytes());
-        for a in 0..D {
-            o.0.extend_from_slice(&engine.image[i][a].to_le_bytes());
-        }
-    }
-    let sum = fnv1a(&o.0);
-    o.0.extend_from_slice(&sum.to_le_bytes());
-    write_atomic(path, |w| w.write_all(&o.0))
+    write(path, Kind::Engine, D, engine.state(), &meta)
 }
 
-/// The dimension stored in a checkpoint.
+/// The dimension stored in a checkpoint (of either kind).
 pub fn dimension(path: &Path) -> Result<usize> {
-    let b = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    if b.len() < MAGIC.len() + 8 || &b[..MAGIC.len()] != MAGIC {
-        return Err(Error::parse(path, 0, "not a powerjam DEM checkpoint"));
-    }
-    Ok(u32::from_le_bytes(b[MAGIC.len() + 4..MAGIC.len() + 8].try_into().unwrap()) as usize)
+    Ok(header(path)?.dim)
 }
 
-/// Reads a checkpoint: the engine (with `threads` overriding the stored thread count when
-/// `Some`) and the caller's metadata.
+/// Reads an engine checkpoint: the engine (with `threads` overriding the stored thread count
+/// when `Some`) and the caller's metadata.
 pub fn load<const D: usize>(
     path: &Path,
     threads: Option<usize>,
 ) -> Result<(Engine<D>, serde_json::Value)> {
-    let b = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    if b.len() < MAGIC.len() + 24 || &b[..MAGIC.len()] != MAGIC {
-        return Err(Error::parse(path, 0, "not a powerjam DEM checkpoint"));
-    }
-    let body = &b[..b.len() - 8];
-    let sum = u64::from_le_bytes(b[b.len() - 8..].try_into().unwrap());
-    if fnv1a(body) != sum {
-        return Err(Error::parse(
-            path,
-            0,
-            "checkpoint checksum mismatch: the file is damaged; delete it to start over",
-        ));
-    }
-    let mut r = In {
-        b: body,
-        at: MAGIC.len(),
-        path,
-    };
-    let version = r.u32()?;
-    if version != VERSION {
-        return Err(Error::parse(
-            path,
-            0,
-            format!("checkpoint format {version} is not {VERSION}"),
-        ));
-    }
-    let dim = r.u32()? as usize;
-    if dim != D {
-        return Err(Error::parse(
-            path,
-            0,
-            format!("checkpoint is {dim}d, expected {D}d"),
-        ));
-    }
-    let len = r.u64()? as usize;
-    let header: Header<D> = serde_json::from_slice(r.take(len)?)
-        .map_err(|e| Error::parse(path, 0, format!("checkpoint header: {e}")))?;
-    let n = header.n;
-    let mut p = Vec::with_capacity(n);
-    for _ in 0..n {
-        let mut q = Particle {
-            x: Vector::<D>::zeros(),
-            v: Vector::<D>::zeros(),
-            radius: 0.0,
-            mass: 0.0,
-        };
-        for a in 0..D {
-            q.x[a] = r.f()?;
-        }
-        for a in 0..D {
-            q.v[a] = r.f()?;
-        }
-        q.radius = r.f()?;
-        q.mass = r.f()?;
-        p.push(q);
-    }
-    let f = r.vecs::<D>(n)?;
-    let held = r.vecs::<D>(n)?;
-    let (mut ids, mut types, mut diam, mut dens, mut orig, mut image) = (
-        Vec::with_capacity(n),
-        Vec::with_capacity(n),
-        Vec::with_capacity(n),
-        Vec::with_capacity(n),
-        Vec::with_capacity(n),
-        Vec::with_capacity(n),
-    );
-    for _ in 0..n {
-        ids.push(r.u64()?);
-        types.push(r.u32()?);
-        diam.push(r.f()?);
-        dens.push(r.f()?);
-        orig.push(r.u32()?);
-        let mut im = [0i32; D];
-        for v in im.iter_mut() {
-            *v = r.u32()? as i32;
-        }
-        image.push(im);
-    }
-    if r.at != body.len() {
-        return Err(Error::parse(path, 0, "checkpoint has trailing data"));
-    }
-    let mut options = header.options;
-    if let Some(t) = threads {
-        options.threads = t;
-    }
-    let parts = Parts {
-        p,
-        f,
-        held,
-        ids,
-        types,
-        diam,
-        dens,
-        orig,
-        image,
-        held_domain: header.held_domain,
-        domain: header.domain,
-        barostat: header.barostat,
-        step: header.step,
-        virial: header.virial,
-        mv2: header.mv2,
-        builds: header.builds,
-        thermo: header.thermo,
-        halted: header.halted,
-        limits: header.limits,
-    };
-    Ok((Engine::restore(header.params, options, parts)?, header.meta))
+    let (_, state, meta): (_, EngineState<D>, _) = read(path, Kind::Engine, Some(D))?;
+    let engine = Engine::from_state(state, threads).map_err(|e| match e {
+        Error::Param(m) => Error::parse(path, 0, m),
+        other => other,
+    })?;
+    Ok((engine, meta))
 }
 
-const MIN_MAGIC: &[u8; 17] = b"POWERJAM-MIN-CKPT";
-
-/// Saves a minimiser's whole state ([`crate::dem::minimize::MinimizeState`], postcard-encoded,
-/// CRC-32 checked), atomically; `meta` is the caller's own JSON.
+/// Saves a minimiser's whole state ([`MinimizeState`]), atomically; `meta` is the caller's own
+/// JSON.
 pub fn save_minimizer<const D: usize>(
-    m: &crate::dem::minimize::Minimizer<D>,
+    m: &Minimizer<D>,
     meta: serde_json::Value,
     path: &Path,
 ) -> Result<()> {
-    let body = postcard::to_stdvec(&(m.snapshot(), meta.to_string()))
-        .map_err(|e| Error::External(format!("cannot encode the minimiser state: {e}")))?;
-    let crc = crc32fast::hash(&body);
-    write_atomic(path, |w| {
-        w.write_all(MIN_MAGIC)?;
-        w.write_all(&(D as u32).to_le_bytes())?;
-        w.write_all(&crc.to_le_bytes())?;
-        w.write_all(&body)
-    })
+    write(path, Kind::Minimizer, D, &m.snapshot(), &meta)
 }
 
 /// True when `path` holds a minimiser checkpoint (not an engine one).
 pub fn is_minimizer(path: &Path) -> bool {
-    std::fs::File::open(path)
-        .and_then(|mut f| {
-            let mut b = [0u8; 17];
-            std::io::Read::read_exact(&mut f, &mut b)?;
-            Ok(&b == MIN_MAGIC)
-        })
-        .unwrap_or(false)
+    header(path).is_ok_and(|h| h.kind == Kind::Minimizer)
 }
 
 /// The dimension and state of a minimiser checkpoint, with the caller's JSON.
-pub fn load_minimizer(
-    path: &Path,
-) -> Result<(
-    usize,
-    crate::dem::minimize::MinimizeState,
-    serde_json::Value,
-)> {
-    let b = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    let head = MIN_MAGIC.len() + 8;
-    if b.len() < head || &b[..MIN_MAGIC.len()] != MIN_MAGIC {
-        return Err(Error::parse(path, 0, "not a powerjam minimiser checkpoint"));
+pub fn load_minimizer(path: &Path) -> Result<(usize, MinimizeState, serde_json::Value)> {
+    read(path, Kind::Minimizer, None)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Floats whose bits a text format or a careless encoder would not keep.
+    fn awkward() -> Vec<f64> {
+        vec![
+            0.1 + 0.2,
+            -0.0,
+            f64::MIN_POSITIVE / 3.0,
+            f64::from_bits(0x7ff8_0000_dead_beef),
+            f64::INFINITY,
+            1e308,
+        ]
     }
-    let dim = u32::from_le_bytes(b[17..21].try_into().unwrap()) as usize;
-    let crc = u32::from_le_bytes(b[21..25].try_into().unwrap());
-    let body = &b[head..];
-    if crc32fast::hash(body) != crc {
-        return Err(Error::parse(
-            path,
-            0,
-            "checksum mismatch: the checkpoint is damaged; start again without --resume",
-        ));
+
+    #[test]
+    fn round_trip_keeps_every_bit_and_the_metadata() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("c.bin");
+        let meta = serde_json::json!({"traj_bytes": 1234});
+        write(&path, Kind::Engine, 2, &awkward(), &meta).unwrap();
+        assert_eq!(
+            header(&path).unwrap(),
+            Header {
+                kind: Kind::Engine,
+                dim: 2
+            }
+        );
+        let (dim, v, m): (_, Vec<f64>, _) = read(&path, Kind::Engine, Some(2)).unwrap();
+        assert_eq!(dim, 2);
+        assert_eq!(m, meta);
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&v), bits(&awkward()));
     }
-    let (state, meta): (crate::dem::minimize::MinimizeState, String) =
-        postcard::from_bytes(body)
-            .map_err(|e| Error::parse(path, 0, format!("cannot decode the state: {e}")))?;
-    let meta = serde_json::from_str(&meta).unwrap_or(serde_json::Value::Null);
-    Ok((dim, state, meta))
+
+    #[test]
+    fn wrong_kind_dimension_version_and_damage_are_named() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("c.bin");
+        let null = serde_json::Value::Null;
+        write(&path, Kind::Minimizer, 3, &awkward(), &null).unwrap();
+        let err = |k, d| {
+            read::<Vec<f64>>(&path, k, d)
+                .expect_err("refused")
+                .to_string()
+        };
+        assert!(
+            err(Kind::Engine, None).contains("minimiser"),
+            "{}",
+            err(Kind::Engine, None)
+        );
+        assert!(err(Kind::Minimizer, Some(2)).contains("3d, expected 2d"));
+        let good = std::fs::read(&path).unwrap();
+
+        let mut b = good.clone();
+        b[MAGIC.len() + 1] = 7;
+        std::fs::write(&path, &b).unwrap();
+        assert!(err(Kind::Minimizer, None).contains("format 7"));
+
+        let mut b = good.clone();
+        let k = b.len() - 9;
+        b[k] ^= 0x10;
+        std::fs::write(&path, &b).unwrap();
+        assert!(err(Kind::Minimizer, None).contains("checksum"));
+
+        std::fs::write(&path, &good[..good.len() - 3]).unwrap();
+        assert!(err(Kind::Minimizer, None).contains("checksum"));
+
+        let mut old = b"POWERJAM-DEM-CKPT".to_vec();
+        old.extend_from_slice(&[1, 0, 0, 0, 3, 0, 0, 0]);
+        std::fs::write(&path, &old).unwrap();
+        assert!(err(Kind::Engine, None).contains("older powerjam"));
+        assert!(!is_minimizer(&path));
+
+        std::fs::write(&path, b"ITEM: TIMESTEP\n0\n").unwrap();
+        assert!(err(Kind::Engine, None).contains("not a powerjam checkpoint"));
+    }
 }

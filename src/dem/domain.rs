@@ -15,9 +15,9 @@ use crate::error::Result;
 /// A LAMMPS box in `D` dimensions.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Domain<const D: usize> {
-    #[serde(with = "serde_arrays")]
+    #[serde(with = "crate::dem::serde_arrays::array")]
     pub lo: [f64; D],
-    #[serde(with = "serde_arrays")]
+    #[serde(with = "crate::dem::serde_arrays::array")]
     pub hi: [f64; D],
     /// `xy`, `xz`, `yz` (only `xy` is used in 2d; the others stay 0).
     pub tilt: [f64; 3],
@@ -158,23 +158,6 @@ impl<const D: usize> Domain<D> {
     /// Centre of the box along each axis.
     pub fn centre(&self, a: usize) -> f64 {
         0.5 * (self.lo[a] + self.hi[a])
-    }
-}
-
-/// Serde for `[f64; D]` with a const `D` (serde derives arrays only up to fixed sizes).
-mod serde_arrays {
-    use serde::{Deserialize, Deserializer, Serialize, Serializer};
-
-    pub fn serialize<S: Serializer, const D: usize>(v: &[f64; D], s: S) -> Result<S::Ok, S::Error> {
-        v.as_slice().serialize(s)
-    }
-
-    pub fn deserialize<'de, De: Deserializer<'de>, const D: usize>(
-        d: De,
-    ) -> Result<[f64; D], De::Error> {
-        let v = Vec::<f64>::deserialize(d)?;
-        v.try_into()
-            .map_err(|_| serde::de::Error::custom(format!("expected {D} numbers")))
     }
 }
 

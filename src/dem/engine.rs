@@ -220,45 +220,101 @@ pub struct RunSummary {
     pub dt_limit: f64,
 }
 
+/// Everything a run carries from one step to the next: the state a checkpoint saves whole and
+/// [`Engine::from_state`] continues from, bit for bit. What the engine derives from it (the
+/// neighbor list, image shifts, half-kick factors, the thread pool) is rebuilt on restore; the
+/// neighbor list from the positions and box held at its last build, which reproduces it exactly,
+/// pair order included.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(bound = "")]
+pub struct EngineState<const D: usize> {
+    params: JamParams,
+    opts: EngineOptions,
+    p: Vec<Particle<D>>,
+    f: Vec<Vector<D>>,
+    ids: Vec<u64>,
+    types: Vec<u32>,
+    diam: Vec<f64>,
+    dens: Vec<f64>,
+    /// Original index of each internal slot.
+    orig: Vec<u32>,
+    /// Image flags (user basis) of the internal positions.
+    #[serde(with = "crate::dem::serde_arrays::vec")]
+    image: Vec<[i32; D]>,
+    /// Positions and box at the last neighbor build.
+    held: Vec<Vector<D>>,
+    held_domain: Domain<D>,
+    domain: Domain<D>,
+    barostat: Barostat<D>,
+    step: u64,
+    virial: [f64; 6],
+    /// `Σ m v²` after the last final half-kick.
+    mv2: f64,
+    builds: u64,
+    thermo: Vec<ThermoRow>,
+    halted: bool,
+    /// Blow-up limits: overlap fraction and KE per particle (never below what the input had).
+    limits: (f64, f64),
+}
+
+impl<const D: usize> EngineState<D> {
+    /// The protocol parameters of the run.
+    pub fn params(&self) -> &JamParams {
+        &self.params
+    }
+    /// Engine options of the run.
+    pub fn options(&self) -> &EngineOptions {
+        &self.opts
+    }
+    /// Steps done.
+    pub fn step(&self) -> u64 {
+        self.step
+    }
+
+    /// Refuses a state whose per-particle arrays disagree in length (a file that decodes but
+    /// was not written by [`Engine::state`]).
+    fn check(&self) -> Result<()> {
+        let n = self.p.len();
+        let lens = [
+            self.f.len(),
+            self.ids.len(),
+            self.types.len(),
+            self.diam.len(),
+            self.dens.len(),
+            self.orig.len(),
+            self.image.len(),
+            self.held.len(),
+        ];
+        if n == 0 || lens.iter().any(|&l| l != n) || self.orig.iter().any(|&o| o as usize >= n) {
+            return Err(Error::Param(format!(
+                "inconsistent engine state: {n} particles but per-particle arrays of lengths \
+                 {lens:?}"
+            )));
+        }
+        if self.params.dim != D {
+            return Err(Error::Param(format!(
+                "the state's parameters are for {}d but it holds a {D}d run",
+                self.params.dim
+            )));
+        }
+        Ok(())
+    }
+}
+
 /// The native DEM engine for a packing of dimension `D`.
 pub struct Engine<const D: usize> {
-    pub(crate) params: JamParams,
-    pub(crate) opts: EngineOptions,
+    st: EngineState<D>,
     law: ContactLaw,
-    pub(crate) p: Vec<Particle<D>>,
-    pub(crate) f: Vec<Vector<D>>,
     dtfm: Vec<f64>,
-    pub(crate) ids: Vec<u64>,
-    pub(crate) types: Vec<u32>,
-    pub(crate) diam: Vec<f64>,
-    pub(crate) dens: Vec<f64>,
-    /// Original index of each internal slot.
-    pub(crate) orig: Vec<u32>,
-    /// Image flags (user basis) of the internal positions.
-    pub(crate) image: Vec<[i32; D]>,
-    /// Positions and box at the last neighbor build.
-    pub(crate) held: Vec<Vector<D>>,
-    pub(crate) held_domain: Domain<D>,
-    pub(crate) domain: Domain<D>,
-    pub(crate) barostat: Barostat<D>,
-    pub(crate) step: u64,
-    pub(crate) virial: [f64; 6],
-    /// `Σ m v²` after the last final half-kick.
-    pub(crate) mv2: f64,
-    pub(crate) builds: u64,
-    pub(crate) thermo: Vec<ThermoRow>,
-    pub(crate) halted: bool,
     list: NeighborList<D>,
     codes_table: Vec<[i32; D]>,
     shifts: Vec<Vector<D>>,
     scratch: ForceScratch<D>,
     pool: Arc<rayon::ThreadPool>,
-    pub(crate) timing: Timing,
+    timing: Timing,
     limit: TimeStepLimit,
     dmin: f64,
     last_stats: ForceSums,
-    /// Blow-up limits: overlap fraction and KE per particle (never below what the input had).
-    pub(crate) limits: (f64, f64),
 }
 
 /// The permutation that orders positions along a Morton curve of their reduced coordinates in
@@ -368,31 +424,35 @@ impl<const D: usize> Engine<D> {
         // a provisional list; `rebuild` replaces it after wrapping
         let list = NeighborList::build(&cell, &xs[..0], &packing.diameters[..0], settings)?;
         let mut e = Engine {
-            params: params.clone(),
-            opts: opts.clone(),
+            st: EngineState {
+                params: params.clone(),
+                opts: opts.clone(),
+                f: vec![Vector::<D>::zeros(); n],
+                ids: packing.ids.clone(),
+                types: packing.types.clone(),
+                diam: packing.diameters.clone(),
+                dens: packing.densities.clone(),
+                orig: (0..n as u32).collect(),
+                image: packing.images.clone().unwrap_or_else(|| vec![[0; D]; n]),
+                held: xs,
+                held_domain: domain,
+                barostat: Barostat::new(opts.barostat, params, domain).with_tilt_cap(opts.tilt_cap),
+                domain,
+                step: 0,
+                virial: [0.0; 6],
+                mv2: 0.0,
+                builds: 0,
+                thermo: Vec::new(),
+                halted: false,
+                limits: (0.0, 0.0),
+                p,
+            },
             law: ContactLaw {
                 kn: params.kn,
                 gamma_n: params.gamma_n,
                 limit_damping: params.limit_damping,
             },
-            f: vec![Vector::<D>::zeros(); n],
             dtfm,
-            ids: packing.ids.clone(),
-            types: packing.types.clone(),
-            diam: packing.diameters.clone(),
-            dens: packing.densities.clone(),
-            orig: (0..n as u32).collect(),
-            image: packing.images.clone().unwrap_or_else(|| vec![[0; D]; n]),
-            held: xs,
-            held_domain: domain,
-            barostat: Barostat::new(opts.barostat, params, domain).with_tilt_cap(opts.tilt_cap),
-            domain,
-            step: 0,
-            virial: [0.0; 6],
-            mv2: 0.0,
-            builds: 0,
-            thermo: Vec::new(),
-            halted: false,
             list,
             codes_table: Vec::new(),
             shifts: Vec::new(),
@@ -406,124 +466,97 @@ impl<const D: usize> Engine<D> {
                 .cloned()
                 .fold(f64::INFINITY, f64::min),
             last_stats: ForceSums::default(),
-            limits: (0.0, 0.0),
-            p,
         };
         e.rebuild(true)?;
         e.compute_forces(true);
         let frac = opts.overlap_fraction;
         let e_lim = 0.5 * params.kn * (frac * e.dmin).powi(2);
         let zero = vec![Vector::<D>::zeros(); e.len()];
-        e.mv2 = integrate::final_kick(&mut e.p, &zero, &e.dtfm, false);
-        e.limits = (
+        e.st.mv2 = integrate::final_kick(&mut e.st.p, &zero, &e.dtfm, false);
+        e.st.limits = (
             frac.max(1.5 * e.last_stats.max_overlap),
             e_lim.max(4.0 * e.ke_per_particle()),
         );
         Ok(e)
     }
 
-    /// Restores an engine from checkpointed state (see [`crate::dem::checkpoint`]).
-    #[allow(clippy::too_many_arguments)]
-    pub(crate) fn restore(
-        params: JamParams,
-        opts: EngineOptions,
-        parts: crate::dem::checkpoint::Parts<D>,
-    ) -> Result<Self> {
-        let n = parts.p.len();
-        let masses: Vec<f64> = parts.p.iter().map(|q| q.mass).collect();
-        let limit = stability::time_step_limit(&masses, params.kn, params.gamma_n, D);
+    /// Continues from a saved state (see [`crate::dem::checkpoint`]), with `threads` replacing
+    /// the stored thread count when `Some`.
+    pub fn from_state(mut st: EngineState<D>, threads: Option<usize>) -> Result<Self> {
+        st.check()?;
+        if let Some(t) = threads {
+            st.opts.threads = t;
+        }
+        let masses: Vec<f64> = st.p.iter().map(|q| q.mass).collect();
+        let limit = stability::time_step_limit(&masses, st.params.kn, st.params.gamma_n, D);
         let settings = NeighborSettings {
-            skin: params.skin,
-            collection_ratio: opts.collection_ratio,
+            skin: st.params.skin,
+            collection_ratio: st.opts.collection_ratio,
         };
-        let list = NeighborList::build(
-            &parts.held_domain.to_cell()?,
-            &parts.held,
-            &parts.diam,
-            settings,
-        )?;
-        let dtfm = integrate::half_kick_factors(&parts.p, params.dt);
-        let dmin = parts.diam.iter().cloned().fold(f64::INFINITY, f64::min);
-        let limits = parts.limits;
+        let list = NeighborList::build(&st.held_domain.to_cell()?, &st.held, &st.diam, settings)?;
         let mut e = Engine {
-            limits,
             law: ContactLaw {
-                kn: params.kn,
-                gamma_n: params.gamma_n,
-                limit_damping: params.limit_damping,
+                kn: st.params.kn,
+                gamma_n: st.params.gamma_n,
+                limit_damping: st.params.limit_damping,
             },
-            pool: pool(opts.threads)?,
-            params,
-            opts,
-            dtfm,
-            p: parts.p,
-            f: parts.f,
-            ids: parts.ids,
-            types: parts.types,
-            diam: parts.diam,
-            dens: parts.dens,
-            orig: parts.orig,
-            image: parts.image,
-            held: parts.held,
-            held_domain: parts.held_domain,
-            domain: parts.domain,
-            barostat: parts.barostat,
-            step: parts.step,
-            virial: parts.virial,
-            mv2: parts.mv2,
-            builds: parts.builds,
-            thermo: parts.thermo,
-            halted: parts.halted,
+            pool: pool(st.opts.threads)?,
+            dtfm: integrate::half_kick_factors(&st.p, st.params.dt),
+            dmin: st.diam.iter().cloned().fold(f64::INFINITY, f64::min),
             list,
             codes_table: Vec::new(),
             shifts: Vec::new(),
             scratch: ForceScratch::default(),
             timing: Timing::default(),
             limit,
-            dmin,
             last_stats: ForceSums::default(),
+            st,
         };
-        debug_assert_eq!(e.f.len(), n);
         e.refresh_codes()?;
         Ok(e)
     }
 
+    /// The state to save: everything [`Engine::from_state`] needs to continue bit for bit.
+    pub fn state(&self) -> &EngineState<D> {
+        &self.st
+    }
+
     /// Number of particles.
     pub fn len(&self) -> usize {
-        self.p.len()
+        self.st.p.len()
     }
     /// Never true (an engine has particles).
     pub fn is_empty(&self) -> bool {
-        self.p.is_empty()
+        self.st.p.is_empty()
     }
     /// Current step.
     pub fn step(&self) -> u64 {
-        self.step
+        self.st.step
     }
     /// The protocol parameters.
     pub fn params(&self) -> &JamParams {
-        &self.params
+        &self.st.params
     }
     /// Engine options.
     pub fn options(&self) -> &EngineOptions {
-        &self.opts
+        &self.st.opts
     }
     /// Current box.
     pub fn domain(&self) -> &Domain<D> {
-        &self.domain
+        &self.st.domain
     }
     /// Virial of the last force evaluation (LAMMPS order).
     pub fn virial(&self) -> &[f64; 6] {
-        &self.virial
+        &self.st.virial
     }
     /// Pressure tensor `W/V` with the current box (LAMMPS order).
     pub fn pressure(&self) -> [f64; 6] {
-        let inv = 1.0 / self.domain.volume();
-        self.virial.map(|w| w * inv)
+        let inv = 1.0 / self.st.domain.volume();
+        self.st.virial.map(|w| w * inv)
     }
     /// Kinetic energy per particle after the last full step.
     pub fn ke_per_particle(&self) -> f64 {
-        0.5 * self.mv2 / self.len() as f64
+        0.5 * self.st.mv2 / self.len() as f64
     }
     /// Time spent so far in each part of the step.
     pub fn timing(&self) -> &Timing {
@@ -531,7 +564,7 @@ impl<const D: usize> Engine<D> {
     }
     /// Neighbor-list builds so far.
     pub fn neighbor_builds(&self) -> u64 {
-        self.builds
+        self.st.builds
     }
     /// The Δt limits of this packing.
     pub fn time_step_limit(&self) -> &TimeStepLimit {
@@ -539,18 +572,18 @@ impl<const D: usize> Engine<D> {
     }
     /// Thermo rows written so far.
     pub fn thermo_rows(&self) -> &[ThermoRow] {
-        &self.thermo
+        &self.st.thermo
     }
     /// True once the halt test has passed.
     pub fn halted(&self) -> bool {
-        self.halted
+        self.st.halted
     }
 
     /// Forces on the particles in input order (from the last evaluation).
     pub fn forces(&self) -> Vec<Vector<D>> {
         let mut out = vec![Vector::<D>::zeros(); self.len()];
-        for (k, &o) in self.orig.iter().enumerate() {
-            out[o as usize] = self.f[k];
+        for (k, &o) in self.st.orig.iter().enumerate() {
+            out[o as usize] = self.st.f[k];
         }
         out
     }
@@ -558,27 +591,32 @@ impl<const D: usize> Engine<D> {
     /// Packing fraction `Σ k_d D^d / V`.
     pub fn phi(&self) -> f64 {
         let k = crate::psd::unit_diameter_volume(D);
-        self.diam.iter().map(|d| k * d.powi(D as i32)).sum::<f64>() / self.domain.volume()
+        self.st
+            .diam
+            .iter()
+            .map(|d| k * d.powi(D as i32))
+            .sum::<f64>()
+            / self.st.domain.volume()
     }
 
     /// The current state as a packing in input order, wrapped into the cell with image flags
     /// and velocities.
     pub fn packing(&self) -> Result<Packing<D>> {
-        let cell = self.domain.to_cell()?;
+        let cell = self.st.domain.to_cell()?;
         let n = self.len();
         let mut pk = Packing::new(cell.clone(), vec![Vector::<D>::zeros(); n], vec![0.0; n]);
         let mut vel = vec![Vector::<D>::zeros(); n];
         let mut img = vec![[0i32; D]; n];
         for k in 0..n {
-            let o = self.orig[k] as usize;
-            let (w, im) = cell.wrap(&self.p[k].x);
+            let o = self.st.orig[k] as usize;
+            let (w, im) = cell.wrap(&self.st.p[k].x);
             pk.positions[o] = w;
-            vel[o] = self.p[k].v;
-            img[o] = std::array::from_fn(|a| self.image[k][a] + im[a]);
-            pk.ids[o] = self.ids[k];
-            pk.types[o] = self.types[k];
-            pk.diameters[o] = self.diam[k];
-            pk.densities[o] = self.dens[k];
+            vel[o] = self.st.p[k].v;
+            img[o] = std::array::from_fn(|a| self.st.image[k][a] + im[a]);
+            pk.ids[o] = self.st.ids[k];
+            pk.types[o] = self.st.types[k];
+            pk.diameters[o] = self.st.diam[k];
+            pk.densities[o] = self.st.dens[k];
         }
         pk.velocities = Some(vel);
         pk.images = Some(img);
@@ -588,13 +626,13 @@ impl<const D: usize> Engine<D> {
     /// Wraps positions, optionally re-sorts, and rebuilds the neighbor list.
     fn rebuild(&mut self, first: bool) -> Result<()> {
         let t0 = Instant::now();
-        let cell = self.domain.to_cell()?;
+        let cell = self.st.domain.to_cell()?;
         let red = cell.size_reduced();
         let m = cell.h_inv() * red.h();
         let basis: [[i32; D]; D] =
             std::array::from_fn(|r| std::array::from_fn(|c| m[(r, c)].round() as i32));
         {
-            let (p, image) = (&mut self.p, &mut self.image);
+            let (p, image) = (&mut self.st.p, &mut self.st.image);
             self.pool.install(|| {
                 use rayon::prelude::*;
                 p.par_iter_mut()
@@ -610,20 +648,20 @@ impl<const D: usize> Engine<D> {
                     })
             });
         }
-        if self.opts.sort_every > 0 && (first || self.builds % self.opts.sort_every == 0) {
+        if self.st.opts.sort_every > 0 && (first || self.st.builds % self.st.opts.sort_every == 0) {
             self.sort(&red);
         }
-        self.held = self.p.iter().map(|q| q.x).collect();
-        self.held_domain = self.domain;
+        self.st.held = self.st.p.iter().map(|q| q.x).collect();
+        self.st.held_domain = self.st.domain;
         let settings = NeighborSettings {
-            skin: self.params.skin,
-            collection_ratio: self.opts.collection_ratio,
+            skin: self.st.params.skin,
+            collection_ratio: self.st.opts.collection_ratio,
         };
-        let (held, diam) = (&self.held, &self.diam);
+        let (held, diam) = (&self.st.held, &self.st.diam);
         self.list = self
             .pool
             .install(|| NeighborList::build(&cell, held, diam, settings))?;
-        self.builds += 1;
+        self.st.builds += 1;
         self.scratch.invalidate();
         self.refresh_codes()?;
         self.timing.neighbor += t0.elapsed().as_secs_f64();
@@ -645,28 +683,28 @@ impl<const D: usize> Engine<D> {
     }
 
     fn refresh_shifts(&mut self) {
-        let d = self.domain;
+        let d = self.st.domain;
         self.shifts = self.codes_table.iter().map(|n| d.shift(n)).collect();
     }
 
     /// Reorders the particles along a Morton curve of their reduced coordinates.
     fn sort(&mut self, red: &crate::cell::Cell<D>) {
-        let order = morton_order(red, self.p.iter().map(|q| &q.x));
+        let order = morton_order(red, self.st.p.iter().map(|q| &q.x));
         if order.iter().enumerate().all(|(a, &b)| a == b) {
             return;
         }
         fn apply<T: Clone>(v: &mut Vec<T>, order: &[usize]) {
             *v = order.iter().map(|&i| v[i].clone()).collect();
         }
-        apply(&mut self.p, &order);
-        apply(&mut self.f, &order);
+        apply(&mut self.st.p, &order);
+        apply(&mut self.st.f, &order);
         apply(&mut self.dtfm, &order);
-        apply(&mut self.ids, &order);
-        apply(&mut self.types, &order);
-        apply(&mut self.diam, &order);
-        apply(&mut self.dens, &order);
-        apply(&mut self.orig, &order);
-        apply(&mut self.image, &order);
+        apply(&mut self.st.ids, &order);
+        apply(&mut self.st.types, &order);
+        apply(&mut self.st.diam, &order);
+        apply(&mut self.st.dens, &order);
+        apply(&mut self.st.orig, &order);
+        apply(&mut self.st.image, &order);
     }
 
     fn chunks(&self) -> usize {
@@ -683,16 +721,16 @@ impl<const D: usize> Engine<D> {
         let codes = self.list.image_codes().expect("codes checked at build");
         let (law, p, list, shifts, f, scratch) = (
             &self.law,
-            &self.p,
+            &self.st.p,
             &self.list,
             &self.shifts,
-            &mut self.f,
+            &mut self.st.f,
             &mut self.scratch,
         );
         let sums = self
             .pool
             .install(|| force::compute(law, p, list, codes, shifts, f, scratch, chunks, stats));
-        self.virial = sums.virial;
+        self.st.virial = sums.virial;
         if stats {
             self.last_stats = sums;
         }
@@ -701,16 +739,22 @@ impl<const D: usize> Engine<D> {
 
     /// Advances one step (`stats`: also gather contact statistics for the blow-up test).
     pub fn step_once(&mut self, stats: bool) -> Result<()> {
-        self.step += 1;
+        self.st.step += 1;
         let t0 = Instant::now();
-        let h = self.domain.h();
-        let a: Matrix<D> = h * self.held_domain.h_inv();
-        let lo = Vector::<D>::from_fn(|k, _| self.domain.lo[k]);
-        let lo0 = Vector::<D>::from_fn(|k, _| self.held_domain.lo[k]);
+        let h = self.st.domain.h();
+        let a: Matrix<D> = h * self.st.held_domain.h_inv();
+        let lo = Vector::<D>::from_fn(|k, _| self.st.domain.lo[k]);
+        let lo0 = Vector::<D>::from_fn(|k, _| self.st.held_domain.lo[k]);
         let affine = (a, lo - a * lo0);
         let allowed = self.list.allowed_displacement(&h);
         let par = self.parallel();
-        let (p, f, dtfm, held, dt) = (&mut self.p, &self.f, &self.dtfm, &self.held, self.params.dt);
+        let (p, f, dtfm, held, dt) = (
+            &mut self.st.p,
+            &self.st.f,
+            &self.dtfm,
+            &self.st.held,
+            self.st.params.dt,
+        );
         let worst = if par {
             self.pool
                 .install(|| integrate::initial(p, f, dtfm, dt, held, &affine, true))
@@ -723,8 +767,8 @@ impl<const D: usize> Engine<D> {
         }
         self.compute_forces(stats);
         let t1 = Instant::now();
-        let (p, f, dtfm) = (&mut self.p, &self.f, &self.dtfm);
-        self.mv2 = if par {
+        let (p, f, dtfm) = (&mut self.st.p, &self.st.f, &self.dtfm);
+        self.st.mv2 = if par {
             self.pool
                 .install(|| integrate::final_kick(p, f, dtfm, true))
         } else {
@@ -732,14 +776,18 @@ impl<const D: usize> Engine<D> {
         };
         let t2 = Instant::now();
         self.timing.integrate += (t2 - t1).as_secs_f64();
-        if let Some(new) = self.barostat.end_of_step(&self.domain, &self.virial)? {
-            let (p, old) = (&mut self.p, self.domain);
+        if let Some(new) = self
+            .st
+            .barostat
+            .end_of_step(&self.st.domain, &self.st.virial)?
+        {
+            let (p, old) = (&mut self.st.p, self.st.domain);
             if par {
                 self.pool.install(|| remap(p, &old, &new, true));
             } else {
                 remap(p, &old, &new, false);
             }
-            self.domain = new;
+            self.st.domain = new;
             self.refresh_shifts();
         }
         self.timing.barostat += t2.elapsed().as_secs_f64();
@@ -758,8 +806,8 @@ impl<const D: usize> Engine<D> {
         for i in 0..n {
             for k in start[i] as usize..start[i + 1] as usize {
                 let j = nbr[k] as usize;
-                let del = self.p[i].x - (self.p[j].x + self.shifts[codes[k] as usize]);
-                let rs = self.p[i].radius + self.p[j].radius;
+                let del = self.st.p[i].x - (self.st.p[j].x + self.shifts[codes[k] as usize]);
+                let rs = self.st.p[i].radius + self.st.p[j].radius;
                 let r2 = del.norm_squared();
                 if r2 < rs * rs {
                     pairs.push([i as u32, j as u32]);
@@ -777,13 +825,14 @@ impl<const D: usize> Engine<D> {
     fn kinetic(&self) -> KineticEnergy {
         let n = self.len();
         let mut ke = KineticEnergy {
-            per_particle: 0.5 * self.mv2 / n as f64,
+            per_particle: 0.5 * self.st.mv2 / n as f64,
             ..Default::default()
         };
-        if self.params.halt_ke == HaltKe::Backbone {
+        if self.st.params.halt_ke == HaltKe::Backbone {
             let r = self.rattlers();
             let nr = r.iter().filter(|&&b| b).count();
             let sum: f64 = self
+                .st
                 .p
                 .iter()
                 .zip(&r)
@@ -799,18 +848,18 @@ impl<const D: usize> Engine<D> {
     fn thermo_row(&self, ke: &KineticEnergy) -> ThermoRow {
         let p = self.pressure();
         ThermoRow {
-            step: self.step,
+            step: self.st.step,
             ke: ke.per_particle,
             pressure: p,
             phi: self.phi(),
-            lengths: (0..D).map(|a| self.domain.prd(a)).collect(),
+            lengths: (0..D).map(|a| self.st.domain.prd(a)).collect(),
             tilts: if D == 2 {
-                vec![self.domain.tilt[0]]
+                vec![self.st.domain.tilt[0]]
             } else {
-                self.domain.tilt.to_vec()
+                self.st.domain.tilt.to_vec()
             },
-            okp: halt::pressure_ok::<D>(&p, self.params.pressure, self.params.tol_p),
-            backbone: (self.params.halt_ke == HaltKe::Backbone)
+            okp: halt::pressure_ok::<D>(&p, self.st.params.pressure, self.st.params.tol_p),
+            backbone: (self.st.params.halt_ke == HaltKe::Backbone)
                 .then_some((ke.backbone, ke.rattlers)),
         }
     }
@@ -822,24 +871,25 @@ impl<const D: usize> Engine<D> {
                 "the run blew up at step {}: {what} (Δt too large or compression too fast for the \
                  contacts to follow). The last good checkpoint (if any) is kept; \
                  Δt = {} against the stable limit {:.4} (critical {:.4}) of this packing",
-                self.step, self.params.dt, self.limit.safe, self.limit.critical
+                self.st.step, self.st.params.dt, self.limit.safe, self.limit.critical
             )))
         };
-        if !self.mv2.is_finite() || self.virial.iter().any(|w| !w.is_finite()) {
+        if !self.st.mv2.is_finite() || self.st.virial.iter().any(|w| !w.is_finite()) {
             return bad("kinetic energy or virial is not finite");
         }
         if self
+            .st
             .domain
             .lo
             .iter()
-            .chain(&self.domain.hi)
-            .chain(&self.domain.tilt)
+            .chain(&self.st.domain.hi)
+            .chain(&self.st.domain.tilt)
             .any(|v| !v.is_finite())
-            || (0..D).any(|a| self.domain.prd(a) <= 0.0)
+            || (0..D).any(|a| self.st.domain.prd(a) <= 0.0)
         {
             return bad("the box is no longer a box");
         }
-        let (frac, e_lim) = self.limits;
+        let (frac, e_lim) = self.st.limits;
         if self.last_stats.max_overlap > frac {
             return bad(&format!(
                 "an overlap reached {:.3} of the smaller diameter (limit {frac:.3}, see \
@@ -874,48 +924,48 @@ impl<const D: usize> Engine<D> {
 
     fn run_steps(&mut self, obs: &mut dyn Observer<D>) -> Result<RunSummary> {
         let start = Instant::now();
-        let k = self.params.halt_every;
-        let thermo_every = self.params.thermo_every;
-        let dump_every = self.params.dump_every;
-        if self.step == 0 && self.thermo.is_empty() {
+        let k = self.st.params.halt_every;
+        let thermo_every = self.st.params.thermo_every;
+        let dump_every = self.st.params.dump_every;
+        if self.st.step == 0 && self.st.thermo.is_empty() {
             let ke = self.kinetic();
             let row = self.thermo_row(&ke);
             obs.thermo(&row)?;
-            self.thermo.push(row);
+            self.st.thermo.push(row);
             if dump_every > 0 {
                 obs.dump(self)?;
             }
         }
-        while !self.halted && self.step < self.params.max_steps {
-            let next = self.step + 1;
+        while !self.st.halted && self.st.step < self.st.params.max_steps {
+            let next = self.st.step + 1;
             let check = next % k == 0;
             self.step_once(check)?;
             let t0 = Instant::now();
-            let last = self.step >= self.params.max_steps;
+            let last = self.st.step >= self.st.params.max_steps;
             let mut ke = None;
             if check {
                 let e = self.kinetic();
                 self.check_blow_up(&e)?;
                 let p = self.pressure();
-                self.halted = halt::done::<D>(&self.params, &p, &e, self.len());
+                self.st.halted = halt::done::<D>(&self.st.params, &p, &e, self.len());
                 obs.progress(&Progress {
-                    step: self.step,
-                    max_steps: self.params.max_steps,
+                    step: self.st.step,
+                    max_steps: self.st.params.max_steps,
                     ke: e.per_particle,
-                    pressure_error: halt::pressure_error::<D>(&p, self.params.pressure),
+                    pressure_error: halt::pressure_error::<D>(&p, self.st.params.pressure),
                     phi: self.phi(),
                     wall: start.elapsed(),
                 });
                 ke = Some(e);
             }
-            let done = self.halted || last;
-            if self.step % thermo_every == 0 || done {
+            let done = self.st.halted || last;
+            if self.st.step % thermo_every == 0 || done {
                 let e = ke.unwrap_or_else(|| self.kinetic());
                 let row = self.thermo_row(&e);
                 obs.thermo(&row)?;
-                self.thermo.push(row);
+                self.st.thermo.push(row);
             }
-            if dump_every > 0 && (self.step % dump_every == 0 || done) {
+            if dump_every > 0 && (self.st.step % dump_every == 0 || done) {
                 obs.dump(self)?;
             }
             if check {
@@ -925,14 +975,15 @@ impl<const D: usize> Engine<D> {
         }
         let ke = self.kinetic();
         Ok(RunSummary {
-            halted: self.halted,
-            steps: self.step,
+            halted: self.st.halted,
+            steps: self.st.step,
             final_row: self
+                .st
                 .thermo
                 .last()
                 .cloned()
                 .unwrap_or_else(|| self.thermo_row(&ke)),
-            neighbor_builds: self.builds,
+            neighbor_builds: self.st.builds,
             timing: self.timing,
             wall: start.elapsed().as_secs_f64(),
             dt_limit: self.limit.safe,

@@ -28,7 +28,7 @@ use crate::neighbor::NeighborList;
 
 /// One particle as the pair kernel reads it: position, velocity, radius and mass side by side, so
 /// that a neighbor costs one cache line (3d).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[repr(C, align(64))]
 pub struct Particle<const D: usize> {
     pub x: Vector<D>,

@@ -34,6 +34,7 @@ pub mod force;
 pub mod halt;
 pub mod integrate;
 pub mod minimize;
+mod serde_arrays;
 pub mod stability;
 
 pub use barostat::BarostatKind;
