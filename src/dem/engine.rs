@@ -588,15 +588,9 @@ impl<const D: usize> Engine<D> {
         out
     }
 
-    /// Packing fraction `Σ k_d D^d / V`.
-    pub fn phi(&self) -> f64 {
-        let k = crate::psd::unit_diameter_volume(D);
-        self.st
-            .diam
-            .iter()
-            .map(|d| k * d.powi(D as i32))
-            .sum::<f64>()
-            / self.st.domain.volume()
+    /// Packing fraction `ρ = Σ k_d D^d / V` (as [`Packing::rho`], with the box's volume).
+    pub fn rho(&self) -> f64 {
+        crate::packing::solid_volume(D, self.st.diam.iter().copied()) / self.st.domain.volume()
     }
 
     /// The current state as a packing in input order, wrapped into the cell with image flags
@@ -851,7 +845,7 @@ impl<const D: usize> Engine<D> {
             step: self.st.step,
             ke: ke.per_particle,
             pressure: p,
-            phi: self.phi(),
+            phi: self.rho(),
             lengths: (0..D).map(|a| self.st.domain.prd(a)).collect(),
             tilts: if D == 2 {
                 vec![self.st.domain.tilt[0]]
@@ -953,7 +947,7 @@ impl<const D: usize> Engine<D> {
                     max_steps: self.st.params.max_steps,
                     ke: e.per_particle,
                     pressure_error: halt::pressure_error::<D>(&p, self.st.params.pressure),
-                    phi: self.phi(),
+                    phi: self.rho(),
                     wall: start.elapsed(),
                 });
                 ke = Some(e);
