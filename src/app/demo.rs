@@ -2,10 +2,10 @@
 //!
 //! Each scene is generated, jammed at constant pressure by the native engine, analysed for
 //! contacts and rattlers, its S(q) computed with and without rattlers, d_f fitted and everything
-//! plotted. Generation, the contact analysis and S(q) run through the library's typed entry
-//! points; jamming, the fits and the charts through their subcommands. The report lists the
-//! command line equivalent to every step, so every number in it can be reproduced (or scaled
-//! up) by hand.
+//! plotted. Every step calls with typed arguments what its subcommand calls after parsing
+//! (the S(q) results go to the fits and charts in memory), and the report lists the command
+//! line equivalent to every step, so every number in it can be reproduced (or scaled up) by
+//! hand; the tests check that each listed line parses to the arguments the demo used.
 //!
 //! The scenes are sized for a 2-core machine and a few minutes, which the paper's protocol
 //! (Δt = 0.02, p_a = 10⁻⁴, tolerance 10⁻³ on every stress component, KE/N < 10⁻¹⁰, millions of
@@ -23,14 +23,20 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use clap::Parser;
 use serde::Serialize;
-use serde_json::Value;
 
-use crate::app::Cli;
+use crate::app::deck::ProtocolArgs;
+use crate::app::fit::{fit_curve, FitReport};
+use crate::app::input::InputArgs;
+use crate::app::jam::{self, EngineChoice, MinimizeArgs};
+use crate::app::plot::{SeriesArgs, WindowArgs};
 use crate::contacts::Analysis;
+use crate::dem::minimize::MinimizeParams;
+use crate::fractal::{Curve, PowerLawFit};
+use crate::lammps::deck::NeighborStyle;
 use crate::lammps::particles::{read_particles, Particles, ReadOptions};
-use crate::sq::{Binning, StructureFactor, Weights};
+use crate::protocol::{HaltKe, JamParams};
+use crate::sq::{Binning, SqResult, StructureFactor, Weights};
 
 /// Arguments of `powerjam demo`.
 #[derive(Debug, clap::Args)]
@@ -180,10 +186,10 @@ pub struct SceneReport {
     pub contacts_nr: u64,
     pub max_overlap: f64,
     /// Explicit-window fits: (all particles, non-rattlers).
-    pub fit_all: Option<Value>,
-    pub fit_nr: Option<Value>,
+    pub fit_all: Option<FitReport>,
+    pub fit_nr: Option<FitReport>,
     /// The automatic window search on the non-rattler S(q): its fit, or why it refused.
-    pub auto_fit: Result<Value, String>,
+    pub auto_fit: Result<FitReport, String>,
     /// The commands that made this scene's files, in order.
     pub commands: Vec<String>,
     pub files: Vec<String>,
@@ -248,16 +254,6 @@ fn path_str(p: &Path) -> String {
     p.display().to_string()
 }
 
-fn read_json(path: &Path) -> anyhow::Result<Value> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-    serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))
-}
-
-fn num(v: &Value, key: &str) -> f64 {
-    v.get(key).and_then(Value::as_f64).unwrap_or(f64::NAN)
-}
-
 /// What the demo reads of a jam's `summary.json` (a missing key is an error, not a default).
 #[derive(Debug, serde::Deserialize)]
 struct JamSummary {
@@ -298,16 +294,6 @@ impl SceneRun<'_> {
         let line = shell_line(words);
         eprintln!("$ {line}");
         self.commands.push(line);
-    }
-
-    /// Runs a subcommand line, echoing and recording it.
-    fn subcommand(&mut self, words: &[String]) -> anyhow::Result<()> {
-        self.record(words);
-        let cli = Cli::try_parse_from(
-            std::iter::once("powerjam".to_string()).chain(words.iter().cloned()),
-        )
-        .with_context(|| format!("demo built a bad command line: {}", shell_line(words)))?;
-        crate::app::run(cli)
     }
 
     /// Step 1, sizes and the dilute start (deterministic in the seed, so redoing it is harmless).
@@ -351,39 +337,10 @@ impl SceneRun<'_> {
 
     /// Step 2, jamming at constant pressure with the native engine (resumes an interrupted run).
     fn jam(&mut self) -> anyhow::Result<JamSummary> {
-        let sc = self.scene;
-        let jam_dir = self.file("jam");
-        let resuming = jam_dir.join("checkpoint.bin").is_file();
-        let mut jam = vec!["jam".to_string(), self.f("initial.data")];
-        jam.extend([
-            "--dt".into(),
-            sc.dt.to_string(),
-            "--pressure".into(),
-            format!("{:e}", sc.pressure),
-            "--tol-p".into(),
-            format!("{:e}", sc.tol_p),
-            "--halt-ke".into(),
-            "backbone".into(),
-            "--tol-ke".into(),
-            format!("{:e}", sc.tol_ke),
-            "--max-steps".into(),
-            sc.max_steps.to_string(),
-            "--skin".into(),
-            sc.skin.to_string(),
-            "--thermo-every".into(),
-            (sc.max_steps / 200).max(100).to_string(),
-            "--threads".into(),
-            self.threads.to_string(),
-            "--checkpoint-every".into(),
-            "10".into(),
-            "-o".into(),
-            path_str(&jam_dir),
-        ]);
-        if resuming {
-            jam.push("--resume".into());
-        }
-        self.subcommand(&jam)?;
-        let path = jam_dir.join("summary.json");
+        let (args, words) = jam_step(self.scene, &self.dir, self.threads);
+        self.record(&words);
+        let path = args.output.join("summary.json");
+        jam::run(args)?;
         let text = std::fs::read_to_string(&path)
             .with_context(|| format!("cannot read {}", path.display()))?;
         serde_json::from_str(&text).with_context(|| format!("{}", path.display()))
@@ -427,12 +384,13 @@ impl SceneRun<'_> {
         particles: &Particles,
         analysis: &Analysis,
         sets: &[&str],
-    ) -> anyhow::Result<()> {
+    ) -> anyhow::Result<Vec<SqResult>> {
         let sf = StructureFactor {
             binning: Binning::Log { per_decade: 20.0 },
             max_memory: Some(4 << 30),
             ..StructureFactor::default()
         };
+        let mut results = Vec::new();
         for which in sets {
             let out = self.file(&format!("sq_{which}.csv"));
             let mut w = vec!["sq".to_string(), self.f("rattlers.dump"), "-o".into()];
@@ -454,42 +412,34 @@ impl SceneRun<'_> {
                 eprintln!("sq: warning: {w}");
             }
             res.write_csv(&out)?;
+            results.push(res);
         }
-        Ok(())
+        Ok(results)
     }
 
-    /// Step 5, d_f: the scene's window, and the automatic search, which may refuse.
-    fn fits(&mut self, sets: &[&str]) -> anyhow::Result<Fits> {
-        let scene = self.scene;
+    /// Step 5, d_f of the S(q) curves in memory: the scene's window, and the automatic search,
+    /// which may refuse.
+    fn fits(&mut self, sets: &[&str], curves: &[Curve]) -> anyhow::Result<Fits> {
         let mut fits = [None, None];
-        if let Some((a, b)) = scene.window {
-            for (k, which) in sets.iter().enumerate() {
-                let mut fit = vec!["fit".to_string(), self.f(&format!("sq_{which}.csv"))];
-                fit.extend([
-                    "--qmin".into(),
-                    format!("{a:.4}"),
-                    "--qmax".into(),
-                    format!("{b}"),
-                    "-o".into(),
-                    self.f(&format!("fit_{which}.json")),
-                ]);
-                self.subcommand(&fit)?;
-                fits[k] = Some(read_json(&self.file(&format!("fit_{which}.json")))?);
+        for (k, which) in sets.iter().enumerate() {
+            if let Some((args, words)) = fit_step(self.scene, &self.dir, which) {
+                self.record(&words);
+                let (report, _) = fit_curve(&curves[k], &args.file, &args.window)?;
+                print_fit(&report);
+                write_fit(&args, &report)?;
+                fits[k] = Some(report);
             }
         }
-        let last = sets[sets.len() - 1];
-        let mut auto = vec!["fit".to_string(), self.f(&format!("sq_{last}.csv"))];
-        auto.extend([
-            "--auto".into(),
-            "--lambda".into(),
-            scene.lambda.to_string(),
-            "-o".into(),
-            self.f("fit_auto.json"),
-        ]);
-        let auto_path = self.file("fit_auto.json");
-        let _ = std::fs::remove_file(&auto_path);
-        let auto_fit = match self.subcommand(&auto) {
-            Ok(()) => Ok(read_json(&auto_path)?),
+        let last = sets.len() - 1;
+        let (args, words) = auto_fit_step(self.scene, &self.dir, sets[last]);
+        self.record(&words);
+        let _ = std::fs::remove_file(args.output.as_ref().expect("the demo names it"));
+        let auto_fit = match fit_curve(&curves[last], &args.file, &args.window) {
+            Ok((report, _)) => {
+                print_fit(&report);
+                write_fit(&args, &report)?;
+                Ok(report)
+            }
             Err(e) => {
                 // the refusal is a result: the scene has no fractal regime this search accepts
                 let msg = format!("{e:#}");
@@ -500,60 +450,283 @@ impl SceneRun<'_> {
         Ok((fits, auto_fit))
     }
 
-    /// Step 6, charts: S(q) with the fit window, φ and the kinetic energies along the run.
-    fn charts(&mut self, sets: &[&str], backbone: bool, particles: u64) -> anyhow::Result<()> {
-        let scene = self.scene;
-        let mut plot = vec!["plot".to_string(), "sq".into()];
-        for which in sets {
-            plot.push(self.f(&format!("sq_{which}.csv")));
+    /// Step 6, charts: S(q) with the scene's fits and window, φ and the kinetic energies along
+    /// the run.
+    fn charts(
+        &mut self,
+        curves: &[Curve],
+        fits: &[Option<FitReport>],
+        particles: u64,
+    ) -> anyhow::Result<()> {
+        let (sq, words) = sq_plot_step(self.scene, &self.dir, curves.len() > 1, particles);
+        self.record(&words);
+        let labelled: Vec<Curve> = curves
+            .iter()
+            .zip(&sq.label)
+            .map(|(c, l)| c.clone().with_label(l.clone()))
+            .collect();
+        // `plot sq` fits over the window the fit step used (the tests check both lines): the
+        // same fits
+        let fits: Vec<Option<PowerLawFit>> = (0..curves.len())
+            .map(|k| fits.get(k).cloned().flatten().map(|r| r.fit))
+            .collect();
+        crate::plot::tables::sq_chart(&sq.title, &labelled, &fits).save(&sq.output)?;
+        for (args, words) in series_steps(&self.dir) {
+            self.record(&words);
+            crate::app::plot::run_series(args)?;
         }
-        plot.extend(["--label".into(), "all particles".into()]);
-        if backbone {
-            plot.extend(["--label".into(), "non-rattlers".into()]);
-        }
-        plot.extend([
-            "--title".into(),
-            format!(
-                "S(q), {}d, β = {}, λ = {}, {particles} particles",
-                scene.dim, scene.beta, scene.lambda
-            ),
-        ]);
-        match scene.window {
-            Some((a, b)) => plot.extend([
-                "--qmin".into(),
-                format!("{a:.4}"),
-                "--qmax".into(),
-                format!("{b}"),
-            ]),
-            None => plot.push("--no-fit".into()),
-        }
-        plot.extend(["-o".into(), self.f("sq.png")]);
-        self.subcommand(&plot)?;
-        let thermo = path_str(&self.file("jam").join("thermo.csv"));
-        let mut phi = vec!["plot".to_string(), "series".into(), thermo.clone()];
-        phi.extend(words(["--x", "Step", "--y", "v_phi", "-o"]));
-        phi.push(self.f("packing_fraction.png"));
-        self.subcommand(&phi)?;
-        let mut ke = vec!["plot".to_string(), "series".into(), thermo];
-        ke.extend(words([
-            "--x",
-            "Step",
-            "--y",
-            "v_keatom",
-            "--y",
-            "v_kebbN",
-            "--together",
-            "--log-y",
-            "-o",
-        ]));
-        ke.push(self.f("kinetic_energy.png"));
-        self.subcommand(&ke)
+        Ok(())
     }
+}
+
+fn print_fit(r: &FitReport) {
+    eprintln!("  d_f = {}", fit_text(Some(&r.fit)));
+}
+
+fn write_fit(args: &crate::app::fit::Args, report: &FitReport) -> anyhow::Result<()> {
+    if let Some(path) = &args.output {
+        crate::output::write_json(path, report)?;
+    }
+    Ok(())
+}
+
+/// `x` as the demo writes it on a command line (4 decimals), so that the typed value and the
+/// listed line agree exactly.
+fn four_decimals(x: f64) -> f64 {
+    format!("{x:.4}").parse().expect("a formatted number")
+}
+
+/// The `jam` step of `scene` in `dir`: its typed arguments and the equivalent command line.
+fn jam_step(scene: &Scene, dir: &Path, threads: usize) -> (jam::Args, Vec<String>) {
+    let sc = scene;
+    let jam_dir = dir.join("jam");
+    let resuming = jam_dir.join("checkpoint.bin").is_file();
+    let input = dir.join("initial.data");
+    let thermo_every = (sc.max_steps / 200).max(100);
+    let checkpoint_every = 10.0;
+    let mut words = vec!["jam".to_string(), path_str(&input)];
+    words.extend([
+        "--dt".into(),
+        sc.dt.to_string(),
+        "--pressure".into(),
+        format!("{:e}", sc.pressure),
+        "--tol-p".into(),
+        format!("{:e}", sc.tol_p),
+        "--halt-ke".into(),
+        "backbone".into(),
+        "--tol-ke".into(),
+        format!("{:e}", sc.tol_ke),
+        "--max-steps".into(),
+        sc.max_steps.to_string(),
+        "--skin".into(),
+        sc.skin.to_string(),
+        "--thermo-every".into(),
+        thermo_every.to_string(),
+        "--threads".into(),
+        threads.to_string(),
+        "--checkpoint-every".into(),
+        checkpoint_every.to_string(),
+        "-o".into(),
+        path_str(&jam_dir),
+    ]);
+    if resuming {
+        words.push("--resume".into());
+    }
+    // what the listed options leave alone is the library's default protocol
+    let paper = JamParams::paper(sc.dim, sc.pressure);
+    let min = MinimizeParams::new(sc.pressure);
+    let engine = crate::dem::EngineOptions::default();
+    let args = jam::Args {
+        input: InputArgs {
+            input,
+            frame: None,
+            dim: None,
+        },
+        engine: EngineChoice::Rust,
+        barostat: None,
+        method: jam::Method::Paper,
+        protocol: ProtocolArgs {
+            pressure: sc.pressure,
+            dt: sc.dt,
+            tau: None,
+            rate_max: paper.rate_max,
+            tol_p: sc.tol_p,
+            tol_ke: sc.tol_ke,
+            halt_ke: HaltKe::Backbone,
+            halt_every: paper.halt_every,
+            max_steps: sc.max_steps,
+            skin: sc.skin,
+            gamma_n: paper.gamma_n,
+            limit_damping: paper.limit_damping,
+            thermo_every,
+            dump_every: paper.dump_every,
+        },
+        minimize: MinimizeArgs {
+            tol_f: min.tol_f,
+            max_evaluations: min.max_evaluations,
+            memory: min.memory,
+            max_displacement: min.max_displacement,
+            max_strain: min.max_strain,
+        },
+        masses: None,
+        deform_pressure_tilt_cap: engine.tilt_cap,
+        threads,
+        checkpoint_every,
+        resume: resuming,
+        unsafe_params: engine.unsafe_params,
+        overlap_fraction: engine.overlap_fraction,
+        neighbor: NeighborStyle::Multi,
+        ranks: 1,
+        output: jam_dir,
+        json: false,
+    };
+    (args, words)
+}
+
+/// A `fit` of `sq_{which}.csv` over `window`, written to `fit_{name}.json`.
+fn fit_args(dir: &Path, which: &str, name: &str, window: WindowArgs) -> crate::app::fit::Args {
+    crate::app::fit::Args {
+        file: dir.join(format!("sq_{which}.csv")),
+        window,
+        json: false,
+        output: Some(dir.join(format!("fit_{name}.json"))),
+        plot: None,
+        local_slopes: None,
+        packing: None,
+    }
+}
+
+fn fit_words(args: &crate::app::fit::Args, window: &[String]) -> Vec<String> {
+    let mut w = vec!["fit".to_string(), path_str(&args.file)];
+    w.extend(window.iter().cloned());
+    w.extend(["-o".into(), path_str(args.output.as_ref().expect("named"))]);
+    w
+}
+
+/// The scene's explicit fit window, as typed arguments and options.
+fn scene_window(scene: &Scene) -> Option<(WindowArgs, Vec<String>)> {
+    let (a, b) = scene.window?;
+    let args = WindowArgs {
+        qmin: Some(four_decimals(a)),
+        qmax: Some(b),
+        ..WindowArgs::default()
+    };
+    Some((
+        args,
+        vec![
+            "--qmin".into(),
+            format!("{a:.4}"),
+            "--qmax".into(),
+            format!("{b}"),
+        ],
+    ))
+}
+
+/// The explicit-window `fit` of set `which` (none when the scene has no window).
+fn fit_step(
+    scene: &Scene,
+    dir: &Path,
+    which: &str,
+) -> Option<(crate::app::fit::Args, Vec<String>)> {
+    let (window, opts) = scene_window(scene)?;
+    let args = fit_args(dir, which, which, window);
+    let words = fit_words(&args, &opts);
+    Some((args, words))
+}
+
+/// The automatic window search on set `which`, from 2π/λ.
+fn auto_fit_step(scene: &Scene, dir: &Path, which: &str) -> (crate::app::fit::Args, Vec<String>) {
+    let window = WindowArgs {
+        auto: true,
+        lambda: Some(scene.lambda),
+        ..WindowArgs::default()
+    };
+    let args = fit_args(dir, which, "auto", window);
+    let opts = vec!["--auto".into(), "--lambda".into(), scene.lambda.to_string()];
+    let words = fit_words(&args, &opts);
+    (args, words)
+}
+
+/// The `plot sq` step: S(q) of all particles (and the non-rattlers with `backbone`).
+fn sq_plot_step(
+    scene: &Scene,
+    dir: &Path,
+    backbone: bool,
+    particles: u64,
+) -> (crate::app::plot::SqArgs, Vec<String>) {
+    let sets: &[&str] = if backbone { &["all", "nr"] } else { &["all"] };
+    let mut label = vec!["all particles".to_string()];
+    if backbone {
+        label.push("non-rattlers".into());
+    }
+    let title = format!(
+        "S(q), {}d, β = {}, λ = {}, {particles} particles",
+        scene.dim, scene.beta, scene.lambda
+    );
+    let files: Vec<PathBuf> = sets
+        .iter()
+        .map(|w| dir.join(format!("sq_{w}.csv")))
+        .collect();
+    let window = scene_window(scene);
+    let mut words = vec!["plot".to_string(), "sq".into()];
+    words.extend(files.iter().map(|f| path_str(f)));
+    for l in &label {
+        words.extend(["--label".into(), l.clone()]);
+    }
+    words.extend(["--title".into(), title.clone()]);
+    match &window {
+        Some((_, opts)) => words.extend(opts.iter().cloned()),
+        None => words.push("--no-fit".into()),
+    }
+    let output = dir.join("sq.png");
+    words.extend(["-o".into(), path_str(&output)]);
+    let args = crate::app::plot::SqArgs {
+        files,
+        label,
+        no_fit: window.is_none(),
+        window: window.map(|w| w.0).unwrap_or_default(),
+        title,
+        output,
+    };
+    (args, words)
+}
+
+/// The `plot series` steps: φ, and both kinetic energies (log scale), along the run.
+fn series_steps(dir: &Path) -> Vec<(SeriesArgs, Vec<String>)> {
+    let thermo = dir.join("jam").join("thermo.csv");
+    let step = |y: &[&str], log_y: bool, together: bool, out: &str| {
+        let output = dir.join(out);
+        let mut words = vec!["plot".to_string(), "series".into(), path_str(&thermo)];
+        words.extend(["--x".into(), "Step".into()]);
+        for c in y {
+            words.extend(["--y".into(), c.to_string()]);
+        }
+        if together {
+            words.push("--together".into());
+        }
+        if log_y {
+            words.push("--log-y".into());
+        }
+        words.extend(["-o".into(), path_str(&output)]);
+        let args = SeriesArgs {
+            file: thermo.clone(),
+            x: "Step".into(),
+            y: y.iter().map(|c| c.to_string()).collect(),
+            log_y,
+            together,
+            output,
+        };
+        (args, words)
+    };
+    vec![
+        step(&["v_phi"], false, false, "packing_fraction.png"),
+        step(&["v_keatom", "v_kebbN"], true, true, "kinetic_energy.png"),
+    ]
 }
 
 /// The explicit-window fits (all particles, non-rattlers) and the automatic search's fit or
 /// its refusal.
-type Fits = ([Option<Value>; 2], Result<Value, String>);
+type Fits = ([Option<FitReport>; 2], Result<FitReport, String>);
 
 /// The files a scene leaves, as the report lists them.
 fn scene_files(backbone: bool, window: bool, auto_fit: bool) -> Vec<String> {
@@ -603,9 +776,10 @@ fn run_scene(scene: &Scene, dir: &Path, threads: usize) -> anyhow::Result<SceneR
     // an unjammed state can have no backbone at all: then there is no non-rattler S(q)
     let backbone = stats.non_rattlers > 0;
     let sets: &[&str] = if backbone { &["all", "nr"] } else { &["all"] };
-    run.structure_factors(&particles, &analysis, sets)?;
-    let ([fit_all, fit_nr], auto_fit) = run.fits(sets)?;
-    run.charts(sets, backbone, jam.particles)?;
+    let results = run.structure_factors(&particles, &analysis, sets)?;
+    let curves: Vec<Curve> = results.iter().map(Curve::from).collect();
+    let ([fit_all, fit_nr], auto_fit) = run.fits(sets, &curves)?;
+    run.charts(&curves, &[fit_all.clone(), fit_nr.clone()], jam.particles)?;
     Ok(SceneReport {
         scene: scene.clone(),
         folder: path_str(dir),
@@ -652,15 +826,11 @@ fn settling(thermo: &Path) -> anyhow::Result<(f64, f64)> {
     Ok((ke.last().copied().unwrap_or(f64::NAN), rho - phi[k]))
 }
 
-fn fit_text(fit: &Option<Value>) -> String {
+fn fit_text(fit: Option<&PowerLawFit>) -> String {
     match fit {
-        Some(v) => format!(
+        Some(f) => format!(
             "{:.3} ± {:.3} over {:.3} ≤ q ≤ {:.3} ({:.2} decades)",
-            num(v, "d_f"),
-            num(v, "uncertainty"),
-            num(v, "q_min"),
-            num(v, "q_max"),
-            num(v, "decades")
+            f.d_f, f.uncertainty, f.q_min, f.q_max, f.decades
         ),
         None => "— (no window: the scene has no fractal regime)".into(),
     }
@@ -729,17 +899,20 @@ pub fn markdown(r: &Report) -> String {
         ));
         s.push_str(&format!(
             "- d_f, all particles: {}\n",
-            fit_text(&sc.fit_all)
+            fit_text(sc.fit_all.as_ref().map(|r| &r.fit))
         ));
         if sc.contacts_nr == 0 && sc.phi_r >= 1.0 {
             s.push_str("- d_f, non-rattlers: — (every particle is a rattler: the run ended before a backbone formed)\n");
         } else {
-            s.push_str(&format!("- d_f, non-rattlers: {}\n", fit_text(&sc.fit_nr)));
+            s.push_str(&format!(
+                "- d_f, non-rattlers: {}\n",
+                fit_text(sc.fit_nr.as_ref().map(|r| &r.fit))
+            ));
         }
         match &sc.auto_fit {
             Ok(v) => s.push_str(&format!(
                 "- automatic window search: {}\n",
-                fit_text(&Some(v.clone()))
+                fit_text(Some(&v.fit))
             )),
             Err(e) => s.push_str(&format!("- automatic window search refused: {e}\n")),
         }
@@ -756,4 +929,75 @@ pub fn markdown(r: &Report) -> String {
         ));
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use clap::Parser;
+
+    use super::*;
+    use crate::app::plot::What;
+    use crate::app::{Cli, Command};
+
+    fn parse(words: &[String]) -> Command {
+        Cli::try_parse_from(std::iter::once("powerjam".to_string()).chain(words.iter().cloned()))
+            .unwrap_or_else(|e| panic!("{}: {e}", shell_line(words)))
+            .command
+    }
+
+    /// Every command line the report lists parses to exactly the arguments the demo ran the
+    /// step with, so the listed line reproduces the step.
+    #[test]
+    fn listed_command_lines_parse_to_the_arguments_used() {
+        let dir = tempfile::tempdir().unwrap();
+        for scene in scenes(true).iter().chain(&scenes(false)) {
+            let d = dir.path().join(scene.name);
+            let mut checked = 0;
+            for resuming in [false, true] {
+                if resuming {
+                    std::fs::create_dir_all(d.join("jam")).unwrap();
+                    std::fs::write(d.join("jam/checkpoint.bin"), b"").unwrap();
+                }
+                let (args, words) = jam_step(scene, &d, 3);
+                assert_eq!(args.resume, resuming);
+                let Command::Jam(parsed) = parse(&words) else {
+                    panic!("not a jam line")
+                };
+                assert_eq!(format!("{parsed:?}"), format!("{args:?}"));
+                checked += 1;
+            }
+            let mut fits = vec![auto_fit_step(scene, &d, "nr")];
+            fits.extend(["all", "nr"].iter().filter_map(|w| fit_step(scene, &d, w)));
+            assert_eq!(fits.len(), 1 + 2 * scene.window.is_some() as usize);
+            for (args, words) in fits {
+                let Command::Fit(parsed) = parse(&words) else {
+                    panic!("not a fit line")
+                };
+                assert_eq!(format!("{parsed:?}"), format!("{args:?}"));
+                checked += 1;
+            }
+            for backbone in [false, true] {
+                let (args, words) = sq_plot_step(scene, &d, backbone, 1234);
+                let Command::Plot(crate::app::plot::Args {
+                    what: What::Sq(parsed),
+                }) = parse(&words)
+                else {
+                    panic!("not a plot sq line")
+                };
+                assert_eq!(format!("{parsed:?}"), format!("{args:?}"));
+                checked += 1;
+            }
+            for (args, words) in series_steps(&d) {
+                let Command::Plot(crate::app::plot::Args {
+                    what: What::Series(parsed),
+                }) = parse(&words)
+                else {
+                    panic!("not a plot series line")
+                };
+                assert_eq!(format!("{parsed:?}"), format!("{args:?}"));
+                checked += 1;
+            }
+            assert!(checked >= 7);
+        }
+    }
 }

@@ -7,12 +7,13 @@
 //! where there is none. Reports d_f with the parts of its uncertainty (regression, bootstrap over
 //! bins, bootstrap over wave vectors, window variation), the window and its width in decades.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
-use crate::app::plot::{sq_chart, WindowArgs};
+use crate::app::plot::WindowArgs;
 use crate::fractal::{auto_fit, fit_power_law_with, Curve, LocalSlopes, PowerLawFit};
+use crate::plot::tables::sq_chart;
 
 /// Arguments of `powerjam fit`.
 #[derive(Debug, clap::Args)]
@@ -59,30 +60,32 @@ pub fn lambda_of_file(path: &std::path::Path) -> anyhow::Result<f64> {
     Ok(hi / lo)
 }
 
-#[derive(Serialize)]
-struct Report<'a> {
-    file: String,
+/// What `powerjam fit` reports (its `-o` JSON).
+#[derive(Clone, Debug, Serialize)]
+pub struct FitReport {
+    pub file: String,
     #[serde(flatten)]
-    fit: &'a PowerLawFit,
+    pub fit: PowerLawFit,
     /// "explicit", "lambda-default", "paper-default" or "auto".
-    window_source: &'static str,
+    pub window_source: &'static str,
     /// λ when known (from --lambda or --packing).
     #[serde(skip_serializing_if = "Option::is_none")]
-    lambda: Option<f64>,
+    pub lambda: Option<f64>,
     /// With --auto: the range searched and the settings used.
     #[serde(skip_serializing_if = "Option::is_none")]
-    search: Option<Search>,
+    pub search: Option<Search>,
 }
 
-#[derive(Serialize)]
-struct Search {
-    q_lo: f64,
-    q_hi: f64,
-    slope_tol: f64,
-    min_decades: f64,
-    local_decades: f64,
+/// The range and settings of an automatic window search.
+#[derive(Clone, Debug, Serialize)]
+pub struct Search {
+    pub q_lo: f64,
+    pub q_hi: f64,
+    pub slope_tol: f64,
+    pub min_decades: f64,
+    pub local_decades: f64,
     /// Drift of the slope across the window found.
-    slope_drift: f64,
+    pub slope_drift: f64,
 }
 
 #[derive(Serialize)]
@@ -91,53 +94,61 @@ struct SlopeRow {
     local_slope: f64,
 }
 
-pub fn run(mut args: Args) -> anyhow::Result<()> {
-    let curve = Curve::read_csv(&args.file)?;
-    if let Some(p) = &args.packing {
-        args.window.lambda = Some(lambda_of_file(p)?);
-    }
-    let mut search = None;
-    let (fit, source, local): (PowerLawFit, &str, Option<LocalSlopes>) = if args.window.auto {
-        let (f, w) = auto_fit(&curve, &args.window.auto_window()).map_err(|e| {
-            // still leave the local slopes behind: they show why
-            if let Some(path) = &args.local_slopes {
-                let l = crate::fractal::local_slopes(&curve, args.window.local_decades);
-                let _ = write_slopes(path, &l);
-            }
-            anyhow::anyhow!("{}: {e}", args.file.display())
-        })?;
-        let o = args.window.auto_window();
-        search = Some(Search {
+/// Fits `curve` (the S(q) of `file`) over the window `window` asks for — given, defaulted from
+/// λ or the paper, or searched — as `powerjam fit` does after parsing; with `--auto`, also the
+/// local slopes the search read. Errors name `file`.
+pub fn fit_curve(
+    curve: &Curve,
+    file: &Path,
+    window: &WindowArgs,
+) -> anyhow::Result<(FitReport, Option<LocalSlopes>)> {
+    let at = |e: crate::Error| anyhow::anyhow!("{}: {e}", file.display());
+    let (fit, source, search, local) = if window.auto {
+        let o = window.auto_window();
+        let (f, w) = auto_fit(curve, &o).map_err(at)?;
+        let search = Search {
             q_lo: w.search_lo,
             q_hi: w.search_hi,
             slope_tol: o.slope_tol,
             min_decades: o.min_decades,
             local_decades: o.local_decades,
             slope_drift: w.slope_drift,
-        });
-        (f, "auto", Some(w.local))
+        };
+        (f, "auto", Some(search), Some(w.local))
     } else {
-        let ((a, b), source) = args
-            .window
-            .explicit()
-            .map_err(|e| anyhow::anyhow!("{}: {e}", args.file.display()))?;
-        let f = fit_power_law_with(&curve, a, b, &args.window.fit_options())
-            .map_err(|e| anyhow::anyhow!("{}: {e}", args.file.display()))?;
-        (f, source, None)
+        let ((a, b), source) = window.explicit().map_err(at)?;
+        let f = fit_power_law_with(curve, a, b, &window.fit_options()).map_err(at)?;
+        (f, source, None, None)
     };
+    let report = FitReport {
+        file: file.display().to_string(),
+        fit,
+        window_source: source,
+        lambda: window.lambda,
+        search,
+    };
+    Ok((report, local))
+}
+
+pub fn run(mut args: Args) -> anyhow::Result<()> {
+    let curve = Curve::read_csv(&args.file)?;
+    if let Some(p) = &args.packing {
+        args.window.lambda = Some(lambda_of_file(p)?);
+    }
+    let (report, local) = fit_curve(&curve, &args.file, &args.window).inspect_err(|_| {
+        // a refused search still leaves its local slopes behind: they show why
+        if let (true, Some(path)) = (args.window.auto, &args.local_slopes) {
+            let l = crate::fractal::local_slopes(&curve, args.window.local_decades);
+            let _ = write_slopes(path, &l);
+        }
+    })?;
     if let (Some(path), Some(l)) = (&args.local_slopes, &local) {
         write_slopes(path, l)?;
     }
-    let report = Report {
-        file: args.file.display().to_string(),
-        fit: &fit,
-        window_source: source,
-        lambda: args.window.lambda,
-        search,
-    };
     if let Some(path) = &args.output {
         crate::output::write_json(path, &report)?;
     }
+    let (fit, source) = (&report.fit, report.window_source);
     if let Some(path) = &args.plot {
         sq_chart(
             &curve.label,

@@ -17,7 +17,7 @@ use crate::fractal::{
     Weighting,
 };
 use crate::plot::snapshot::{RattlerSource, Slab, Snapshot, SnapshotOptions};
-use crate::plot::{Chart, Series, Style};
+use crate::plot::tables::{series_chart, sq_chart};
 
 /// Arguments of `powerjam plot`.
 #[derive(Debug, clap::Args)]
@@ -70,6 +70,24 @@ pub struct WindowArgs {
     /// Width of the sliding window of the local slope, in decades.
     #[arg(long, default_value_t = 0.25, requires = "auto")]
     pub local_decades: f64,
+}
+
+impl Default for WindowArgs {
+    /// The command line's defaults: the library's fit and search settings.
+    fn default() -> Self {
+        let auto = AutoWindow::default();
+        WindowArgs {
+            qmin: None,
+            qmax: None,
+            auto: false,
+            lambda: None,
+            weighting: auto.fit.weighting,
+            q_hi: auto.q_hi,
+            slope_tol: auto.slope_tol,
+            min_decades: auto.min_decades,
+            local_decades: auto.local_decades,
+        }
+    }
 }
 
 /// The paper's window for 3d packings with λ = 100, used when neither `--qmin/--qmax`,
@@ -333,55 +351,6 @@ fn run_sq(args: SqArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// S(q) curves on log–log axes with their fits (dashed) and fit windows (shaded).
-pub fn sq_chart(title: &str, curves: &[Curve], fits: &[Option<PowerLawFit>]) -> Chart {
-    let mut chart = Chart::new(title, "q σ", "S(q)").log_log();
-    let mut windows: Vec<(f64, f64, String)> = Vec::new();
-    for (k, c) in curves.iter().enumerate() {
-        let mut s =
-            Series::new(c.label.clone(), c.q.clone(), c.s.clone(), Style::Points).with_color(k);
-        if let Some(e) = &c.err {
-            s = s.with_err(e.clone());
-        }
-        chart.push(s);
-        if let Some(Some(f)) = fits.get(k) {
-            // drawn a factor 2 beyond the window so that it shows beside the points
-            let (a, b) = (f.q_min / 2.0, f.q_max * 2.0);
-            let xs: Vec<f64> = (0..=40)
-                .map(|t| a * (b / a).powf(t as f64 / 40.0))
-                .collect();
-            let ys: Vec<f64> = xs.iter().map(|&q| f.eval(q)).collect();
-            chart.push(
-                Series::new(
-                    format!("d_f = {:.3} ± {:.3}", f.d_f, f.uncertainty),
-                    xs,
-                    ys,
-                    Style::Dashed,
-                )
-                // black for a lone curve, the curve's colour when several share the chart
-                .with_color(if curves.len() == 1 { 6 } else { k }),
-            );
-            let same = |w: &(f64, f64, String)| {
-                (w.0 / f.q_min - 1.0).abs() < 1e-9 && (w.1 / f.q_max - 1.0).abs() < 1e-9
-            };
-            if !windows.iter().any(same) {
-                windows.push((f.q_min, f.q_max, c.label.clone()));
-            }
-        }
-    }
-    // one shaded band per distinct window, named after its curve only when they differ
-    let single = windows.len() == 1;
-    for (a, b, label) in windows {
-        let name = if single {
-            "fit window".to_string()
-        } else {
-            format!("fit window ({label})")
-        };
-        chart.band(a, b, name);
-    }
-    chart
-}
-
 /// Column names and columns of a table; `None` for a column with a field that is not a number.
 pub type NumericTable = (Vec<String>, Vec<Option<Vec<f64>>>);
 
@@ -417,7 +386,8 @@ pub fn read_numeric_csv(path: &Path) -> anyhow::Result<NumericTable> {
     Ok((names, cols))
 }
 
-fn run_series(args: SeriesArgs) -> anyhow::Result<()> {
+/// `powerjam plot series` after parsing.
+pub fn run_series(args: SeriesArgs) -> anyhow::Result<()> {
     let (names, cols) = read_numeric_csv(&args.file)?;
     let find = |name: &str| names.iter().position(|n| n.eq_ignore_ascii_case(name));
     let xi = find(&args.x).with_context(|| {
@@ -470,31 +440,18 @@ fn run_series(args: SeriesArgs) -> anyhow::Result<()> {
         args.file.display(),
         names[xi]
     );
-    let series = |k: usize, c: usize| {
-        Series::new(
-            names[k].clone(),
-            x.clone(),
-            cols[k].clone().unwrap_or_default(),
-            Style::Line,
-        )
-        .with_color(c)
-    };
+    let col = |k: usize| (names[k].as_str(), cols[k].as_deref().unwrap_or_default());
     if args.together || ys.len() == 1 {
-        let title = if ys.len() == 1 {
-            format!("{} vs {}", names[ys[0]], names[xi])
-        } else {
-            args.file.display().to_string()
-        };
-        let y_label = if ys.len() == 1 {
-            names[ys[0]].as_str()
-        } else {
-            ""
-        };
-        let mut chart = Chart::new(title, names[xi].clone(), y_label).log_y(args.log_y);
-        for (c, &k) in ys.iter().enumerate() {
-            chart.push(series(k, c));
-        }
-        chart.save(&args.output)?;
+        let columns: Vec<(&str, &[f64])> = ys.iter().map(|&k| col(k)).collect();
+        series_chart(
+            &args.file.display().to_string(),
+            &names[xi],
+            &x,
+            &columns,
+            args.log_y,
+            0,
+        )
+        .save(&args.output)?;
         println!("wrote {}", args.output.display());
     } else {
         let stem = args
@@ -513,14 +470,7 @@ fn run_series(args: SeriesArgs) -> anyhow::Result<()> {
                 .map(|ch| if ch.is_ascii_alphanumeric() { ch } else { '_' })
                 .collect();
             let path = args.output.with_file_name(format!("{stem}_{safe}.{ext}"));
-            let mut chart = Chart::new(
-                format!("{} vs {}", names[k], names[xi]),
-                names[xi].clone(),
-                names[k].clone(),
-            )
-            .log_y(args.log_y);
-            chart.push(series(k, c));
-            chart.save(&path)?;
+            series_chart("", &names[xi], &x, &[col(k)], args.log_y, c).save(&path)?;
             println!("wrote {}", path.display());
         }
     }

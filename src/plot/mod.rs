@@ -9,6 +9,7 @@
 //! marked, the contact network) are in [`snapshot`].
 
 pub mod snapshot;
+pub mod tables;
 
 use std::path::{Path, PathBuf};
 use std::sync::Once;
