@@ -2,10 +2,10 @@
 //!
 //! Each scene is generated, jammed at constant pressure by the native engine, analysed for
 //! contacts and rattlers, its S(q) computed with and without rattlers, d_f fitted and everything
-//! plotted. Generation, the contact analysis and S(q) run through the library's typed entry
-//! points; jamming, the fits and the charts through their subcommands. The report lists the
-//! command line equivalent to every step, so every number in it can be reproduced (or scaled
-//! up) by hand.
+//! plotted. Every step calls with typed arguments what its subcommand calls after parsing
+//! (the S(q) results go to the fits and charts in memory), and the report lists the command
+//! line equivalent to every step, so every number in it can be reproduced (or scaled up) by
+//! hand; the tests check that each listed line parses to the arguments the demo used.
 //!
 //! The scenes are sized for a 2-core machine and a few minutes, which the paper's protocol
 //! (Δt = 0.02, p_a = 10⁻⁴, tolerance 10⁻³ on every stress component, KE/N < 10⁻¹⁰, millions of
@@ -20,17 +20,25 @@
 //! checkpoints in their folders, and running `powerjam demo` again continues them; the fast
 //! analysis steps are simply redone.
 
+mod report;
+mod steps;
+
+pub use report::{markdown, Report, SceneReport};
+
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use clap::Parser;
 use serde::Serialize;
-use serde_json::Value;
 
-use crate::app::Cli;
+use report::fit_text;
+use steps::{auto_fit_step, fit_step, jam_step, series_steps, sq_plot_step};
+
+use crate::app::fit::{fit_curve, FitReport};
+use crate::app::jam;
 use crate::contacts::Analysis;
+use crate::fractal::{Curve, PowerLawFit};
 use crate::lammps::particles::{read_particles, Particles, ReadOptions};
-use crate::sq::{Binning, StructureFactor, Weights};
+use crate::sq::{Binning, SqResult, StructureFactor, Weights};
 
 /// Arguments of `powerjam demo`.
 #[derive(Debug, clap::Args)]
@@ -155,50 +163,6 @@ pub fn scenes(quick: bool) -> Vec<Scene> {
     ]
 }
 
-/// What the demo found for one scene (report.json).
-#[derive(Debug, Serialize)]
-pub struct SceneReport {
-    pub scene: Scene,
-    pub folder: String,
-    pub particles: u64,
-    pub n_big: u64,
-    pub halted: bool,
-    pub steps: u64,
-    pub jam_wall_seconds: f64,
-    pub resumed_from_step: Option<u64>,
-    /// Backbone KE/N at the end of the run (the halt's test quantity).
-    pub ke_backbone: f64,
-    /// Change of the packing fraction over the last fifth of the run: how settled the
-    /// structure is when the halt was not reached.
-    pub rho_drift_last_fifth: f64,
-    pub rho: f64,
-    pub rho_nr: f64,
-    pub phi_r: f64,
-    pub z: f64,
-    pub z_nr: f64,
-    pub isostatic_contacts: u64,
-    pub contacts_nr: u64,
-    pub max_overlap: f64,
-    /// Explicit-window fits: (all particles, non-rattlers).
-    pub fit_all: Option<Value>,
-    pub fit_nr: Option<Value>,
-    /// The automatic window search on the non-rattler S(q): its fit, or why it refused.
-    pub auto_fit: Result<Value, String>,
-    /// The commands that made this scene's files, in order.
-    pub commands: Vec<String>,
-    pub files: Vec<String>,
-}
-
-/// The whole report.
-#[derive(Debug, Serialize)]
-pub struct Report {
-    pub version: &'static str,
-    pub quick: bool,
-    pub threads: usize,
-    pub wall_seconds: f64,
-    pub scenes: Vec<SceneReport>,
-}
-
 pub fn run(args: Args) -> anyhow::Result<()> {
     let t0 = std::time::Instant::now();
     anyhow::ensure!(args.threads >= 1, "--threads must be at least 1");
@@ -248,16 +212,6 @@ fn path_str(p: &Path) -> String {
     p.display().to_string()
 }
 
-fn read_json(path: &Path) -> anyhow::Result<Value> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-    serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))
-}
-
-fn num(v: &Value, key: &str) -> f64 {
-    v.get(key).and_then(Value::as_f64).unwrap_or(f64::NAN)
-}
-
 /// What the demo reads of a jam's `summary.json` (a missing key is an error, not a default).
 #[derive(Debug, serde::Deserialize)]
 struct JamSummary {
@@ -298,16 +252,6 @@ impl SceneRun<'_> {
         let line = shell_line(words);
         eprintln!("$ {line}");
         self.commands.push(line);
-    }
-
-    /// Runs a subcommand line, echoing and recording it.
-    fn subcommand(&mut self, words: &[String]) -> anyhow::Result<()> {
-        self.record(words);
-        let cli = Cli::try_parse_from(
-            std::iter::once("powerjam".to_string()).chain(words.iter().cloned()),
-        )
-        .with_context(|| format!("demo built a bad command line: {}", shell_line(words)))?;
-        crate::app::run(cli)
     }
 
     /// Step 1, sizes and the dilute start (deterministic in the seed, so redoing it is harmless).
@@ -351,39 +295,10 @@ impl SceneRun<'_> {
 
     /// Step 2, jamming at constant pressure with the native engine (resumes an interrupted run).
     fn jam(&mut self) -> anyhow::Result<JamSummary> {
-        let sc = self.scene;
-        let jam_dir = self.file("jam");
-        let resuming = jam_dir.join("checkpoint.bin").is_file();
-        let mut jam = vec!["jam".to_string(), self.f("initial.data")];
-        jam.extend([
-            "--dt".into(),
-            sc.dt.to_string(),
-            "--pressure".into(),
-            format!("{:e}", sc.pressure),
-            "--tol-p".into(),
-            format!("{:e}", sc.tol_p),
-            "--halt-ke".into(),
-            "backbone".into(),
-            "--tol-ke".into(),
-            format!("{:e}", sc.tol_ke),
-            "--max-steps".into(),
-            sc.max_steps.to_string(),
-            "--skin".into(),
-            sc.skin.to_string(),
-            "--thermo-every".into(),
-            (sc.max_steps / 200).max(100).to_string(),
-            "--threads".into(),
-            self.threads.to_string(),
-            "--checkpoint-every".into(),
-            "10".into(),
-            "-o".into(),
-            path_str(&jam_dir),
-        ]);
-        if resuming {
-            jam.push("--resume".into());
-        }
-        self.subcommand(&jam)?;
-        let path = jam_dir.join("summary.json");
+        let (args, words) = jam_step(self.scene, &self.dir, self.threads);
+        self.record(&words);
+        let path = args.output.join("summary.json");
+        jam::run(args)?;
         let text = std::fs::read_to_string(&path)
             .with_context(|| format!("cannot read {}", path.display()))?;
         serde_json::from_str(&text).with_context(|| format!("{}", path.display()))
@@ -427,12 +342,13 @@ impl SceneRun<'_> {
         particles: &Particles,
         analysis: &Analysis,
         sets: &[&str],
-    ) -> anyhow::Result<()> {
+    ) -> anyhow::Result<Vec<SqResult>> {
         let sf = StructureFactor {
             binning: Binning::Log { per_decade: 20.0 },
             max_memory: Some(4 << 30),
             ..StructureFactor::default()
         };
+        let mut results = Vec::new();
         for which in sets {
             let out = self.file(&format!("sq_{which}.csv"));
             let mut w = vec!["sq".to_string(), self.f("rattlers.dump"), "-o".into()];
@@ -454,42 +370,34 @@ impl SceneRun<'_> {
                 eprintln!("sq: warning: {w}");
             }
             res.write_csv(&out)?;
+            results.push(res);
         }
-        Ok(())
+        Ok(results)
     }
 
-    /// Step 5, d_f: the scene's window, and the automatic search, which may refuse.
-    fn fits(&mut self, sets: &[&str]) -> anyhow::Result<Fits> {
-        let scene = self.scene;
+    /// Step 5, d_f of the S(q) curves in memory: the scene's window, and the automatic search,
+    /// which may refuse.
+    fn fits(&mut self, sets: &[&str], curves: &[Curve]) -> anyhow::Result<Fits> {
         let mut fits = [None, None];
-        if let Some((a, b)) = scene.window {
-            for (k, which) in sets.iter().enumerate() {
-                let mut fit = vec!["fit".to_string(), self.f(&format!("sq_{which}.csv"))];
-                fit.extend([
-                    "--qmin".into(),
-                    format!("{a:.4}"),
-                    "--qmax".into(),
-                    format!("{b}"),
-                    "-o".into(),
-                    self.f(&format!("fit_{which}.json")),
-                ]);
-                self.subcommand(&fit)?;
-                fits[k] = Some(read_json(&self.file(&format!("fit_{which}.json")))?);
+        for (k, which) in sets.iter().enumerate() {
+            if let Some((args, words)) = fit_step(self.scene, &self.dir, which) {
+                self.record(&words);
+                let (report, _) = fit_curve(&curves[k], &args.file, &args.window)?;
+                print_fit(&report);
+                write_fit(&args, &report)?;
+                fits[k] = Some(report);
             }
         }
-        let last = sets[sets.len() - 1];
-        let mut auto = vec!["fit".to_string(), self.f(&format!("sq_{last}.csv"))];
-        auto.extend([
-            "--auto".into(),
-            "--lambda".into(),
-            scene.lambda.to_string(),
-            "-o".into(),
-            self.f("fit_auto.json"),
-        ]);
-        let auto_path = self.file("fit_auto.json");
-        let _ = std::fs::remove_file(&auto_path);
-        let auto_fit = match self.subcommand(&auto) {
-            Ok(()) => Ok(read_json(&auto_path)?),
+        let last = sets.len() - 1;
+        let (args, words) = auto_fit_step(self.scene, &self.dir, sets[last]);
+        self.record(&words);
+        let _ = std::fs::remove_file(args.output.as_ref().expect("the demo names it"));
+        let auto_fit = match fit_curve(&curves[last], &args.file, &args.window) {
+            Ok((report, _)) => {
+                print_fit(&report);
+                write_fit(&args, &report)?;
+                Ok(report)
+            }
             Err(e) => {
                 // the refusal is a result: the scene has no fractal regime this search accepts
                 let msg = format!("{e:#}");
@@ -500,60 +408,49 @@ impl SceneRun<'_> {
         Ok((fits, auto_fit))
     }
 
-    /// Step 6, charts: S(q) with the fit window, φ and the kinetic energies along the run.
-    fn charts(&mut self, sets: &[&str], backbone: bool, particles: u64) -> anyhow::Result<()> {
-        let scene = self.scene;
-        let mut plot = vec!["plot".to_string(), "sq".into()];
-        for which in sets {
-            plot.push(self.f(&format!("sq_{which}.csv")));
+    /// Step 6, charts: S(q) with the scene's fits and window, φ and the kinetic energies along
+    /// the run.
+    fn charts(
+        &mut self,
+        curves: &[Curve],
+        fits: &[Option<FitReport>],
+        particles: u64,
+    ) -> anyhow::Result<()> {
+        let (sq, words) = sq_plot_step(self.scene, &self.dir, curves.len() > 1, particles);
+        self.record(&words);
+        let labelled: Vec<Curve> = curves
+            .iter()
+            .zip(&sq.label)
+            .map(|(c, l)| c.clone().with_label(l.clone()))
+            .collect();
+        // `plot sq` fits over the window the fit step used (the tests check both lines): the
+        // same fits
+        let fits: Vec<Option<PowerLawFit>> = (0..curves.len())
+            .map(|k| fits.get(k).cloned().flatten().map(|r| r.fit))
+            .collect();
+        crate::plot::tables::sq_chart(&sq.title, &labelled, &fits).save(&sq.output)?;
+        for (args, words) in series_steps(&self.dir) {
+            self.record(&words);
+            crate::app::plot::run_series(args)?;
         }
-        plot.extend(["--label".into(), "all particles".into()]);
-        if backbone {
-            plot.extend(["--label".into(), "non-rattlers".into()]);
-        }
-        plot.extend([
-            "--title".into(),
-            format!(
-                "S(q), {}d, β = {}, λ = {}, {particles} particles",
-                scene.dim, scene.beta, scene.lambda
-            ),
-        ]);
-        match scene.window {
-            Some((a, b)) => plot.extend([
-                "--qmin".into(),
-                format!("{a:.4}"),
-                "--qmax".into(),
-                format!("{b}"),
-            ]),
-            None => plot.push("--no-fit".into()),
-        }
-        plot.extend(["-o".into(), self.f("sq.png")]);
-        self.subcommand(&plot)?;
-        let thermo = path_str(&self.file("jam").join("thermo.csv"));
-        let mut phi = vec!["plot".to_string(), "series".into(), thermo.clone()];
-        phi.extend(words(["--x", "Step", "--y", "v_phi", "-o"]));
-        phi.push(self.f("packing_fraction.png"));
-        self.subcommand(&phi)?;
-        let mut ke = vec!["plot".to_string(), "series".into(), thermo];
-        ke.extend(words([
-            "--x",
-            "Step",
-            "--y",
-            "v_keatom",
-            "--y",
-            "v_kebbN",
-            "--together",
-            "--log-y",
-            "-o",
-        ]));
-        ke.push(self.f("kinetic_energy.png"));
-        self.subcommand(&ke)
+        Ok(())
     }
+}
+
+fn print_fit(r: &FitReport) {
+    eprintln!("  d_f = {}", fit_text(Some(&r.fit)));
+}
+
+fn write_fit(args: &crate::app::fit::Args, report: &FitReport) -> anyhow::Result<()> {
+    if let Some(path) = &args.output {
+        crate::output::write_json(path, report)?;
+    }
+    Ok(())
 }
 
 /// The explicit-window fits (all particles, non-rattlers) and the automatic search's fit or
 /// its refusal.
-type Fits = ([Option<Value>; 2], Result<Value, String>);
+type Fits = ([Option<FitReport>; 2], Result<FitReport, String>);
 
 /// The files a scene leaves, as the report lists them.
 fn scene_files(backbone: bool, window: bool, auto_fit: bool) -> Vec<String> {
@@ -603,9 +500,10 @@ fn run_scene(scene: &Scene, dir: &Path, threads: usize) -> anyhow::Result<SceneR
     // an unjammed state can have no backbone at all: then there is no non-rattler S(q)
     let backbone = stats.non_rattlers > 0;
     let sets: &[&str] = if backbone { &["all", "nr"] } else { &["all"] };
-    run.structure_factors(&particles, &analysis, sets)?;
-    let ([fit_all, fit_nr], auto_fit) = run.fits(sets)?;
-    run.charts(sets, backbone, jam.particles)?;
+    let results = run.structure_factors(&particles, &analysis, sets)?;
+    let curves: Vec<Curve> = results.iter().map(Curve::from).collect();
+    let ([fit_all, fit_nr], auto_fit) = run.fits(sets, &curves)?;
+    run.charts(&curves, &[fit_all.clone(), fit_nr.clone()], jam.particles)?;
     Ok(SceneReport {
         scene: scene.clone(),
         folder: path_str(dir),
@@ -650,110 +548,4 @@ fn settling(thermo: &Path) -> anyhow::Result<(f64, f64)> {
     let from = last - last / 5.0;
     let k = step.iter().position(|&s| s >= from).unwrap_or(0);
     Ok((ke.last().copied().unwrap_or(f64::NAN), rho - phi[k]))
-}
-
-fn fit_text(fit: &Option<Value>) -> String {
-    match fit {
-        Some(v) => format!(
-            "{:.3} ± {:.3} over {:.3} ≤ q ≤ {:.3} ({:.2} decades)",
-            num(v, "d_f"),
-            num(v, "uncertainty"),
-            num(v, "q_min"),
-            num(v, "q_max"),
-            num(v, "decades")
-        ),
-        None => "— (no window: the scene has no fractal regime)".into(),
-    }
-}
-
-/// The human-readable report.
-pub fn markdown(r: &Report) -> String {
-    let mut s = String::new();
-    s.push_str(&format!(
-        "# powerjam demo{}\n\npowerjam {}, {} thread(s), {:.0} s in all. Each scene was generated, \
-         jammed at constant pressure by the native engine, analysed for contacts and rattlers, \
-         its S(q) computed with and without rattlers and d_f fitted; the commands are listed so \
-         that every number can be reproduced or scaled up.\n\n\
-         The demo relaxes the paper's protocol to fit in minutes (larger Δt, 1 % pressure \
-         tolerance, backbone kinetic-energy halt, a step budget, a larger Verlet skin in 2d); the \
-         force law and the barostat are the paper's.\n",
-        if r.quick { " (quick scenes)" } else { "" },
-        r.version,
-        r.threads,
-        r.wall_seconds
-    ));
-    for sc in &r.scenes {
-        let p = &sc.scene;
-        s.push_str(&format!(
-            "\n## {} — {}d, β = {}, λ = {}\n\n",
-            p.name, p.dim, p.beta, p.lambda
-        ));
-        s.push_str(&format!(
-            "- particles: {} ({} with D > 0.95λ), dilute start at φ0 = {}, seed {}\n",
-            sc.particles, sc.n_big, p.phi0, p.seed
-        ));
-        s.push_str(&format!(
-            "- jamming: p_a = {:e}, Δt = {}, halt when every stress component is within {} % of \
-             p_a and the backbone KE/N < {:e}: {} after {} steps ({:.1} s{})\n",
-            p.pressure,
-            p.dt,
-            p.tol_p * 100.0,
-            p.tol_ke,
-            if sc.halted {
-                "**halted**"
-            } else {
-                "**not halted, step budget spent** (the state is near, not at, jamming)"
-            },
-            sc.steps,
-            sc.jam_wall_seconds,
-            match sc.resumed_from_step {
-                Some(k) => format!(", this invocation resumed at step {k}"),
-                None => String::new(),
-            }
-        ));
-        if !sc.halted {
-            s.push_str(&format!(
-                "- at the end: backbone KE/N = {:.2e}; ρ changed by {:+.1e} over the last fifth of \
-                 the steps\n",
-                sc.ke_backbone, sc.rho_drift_last_fifth
-            ));
-        }
-        s.push_str(&format!(
-            "- packing fraction ρ = {:.4}, non-rattler ρ_NR = {:.4}, rattler fraction φ_R = {:.4}\n",
-            sc.rho, sc.rho_nr, sc.phi_r
-        ));
-        s.push_str(&format!(
-            "- contacts per particle Z = {:.3}, among non-rattlers Z_NR = {:.3} ({} contacts against \
-             {} for isostaticity); largest overlap {:.2e} σ\n",
-            sc.z, sc.z_nr, sc.contacts_nr, sc.isostatic_contacts, sc.max_overlap
-        ));
-        s.push_str(&format!(
-            "- d_f, all particles: {}\n",
-            fit_text(&sc.fit_all)
-        ));
-        if sc.contacts_nr == 0 && sc.phi_r >= 1.0 {
-            s.push_str("- d_f, non-rattlers: — (every particle is a rattler: the run ended before a backbone formed)\n");
-        } else {
-            s.push_str(&format!("- d_f, non-rattlers: {}\n", fit_text(&sc.fit_nr)));
-        }
-        match &sc.auto_fit {
-            Ok(v) => s.push_str(&format!(
-                "- automatic window search: {}\n",
-                fit_text(&Some(v.clone()))
-            )),
-            Err(e) => s.push_str(&format!("- automatic window search refused: {e}\n")),
-        }
-        s.push_str(&format!("- the paper, for comparison: {}\n", p.paper));
-        s.push_str(&format!(
-            "\nFiles in `{}`: {}.\n\nCommands:\n\n```sh\n{}\n```\n",
-            sc.folder,
-            sc.files
-                .iter()
-                .map(|f| format!("`{f}`"))
-                .collect::<Vec<_>>()
-                .join(", "),
-            sc.commands.join("\n")
-        ));
-    }
-    s
 }
