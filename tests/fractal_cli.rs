@@ -97,12 +97,13 @@ fn fit_finds_d_f_2_and_refuses_a_short_regime() {
         "bootstrap_vectors",
         "window_err",
     ];
-    let largest = parts[..3]
-        .iter()
-        .map(|k| v[k].as_f64().unwrap())
-        .fold(0.0, f64::max);
+    for k in parts {
+        assert!(v[k].as_f64().unwrap() > 0.0, "{k}");
+    }
+    // the regression error and the window variation make it; the bootstraps are checks
+    let se = v["stderr"].as_f64().unwrap();
     let w = v["window_err"].as_f64().unwrap();
-    assert!((v["uncertainty"].as_f64().unwrap() - largest.hypot(w)).abs() < 1e-12);
+    assert!((v["uncertainty"].as_f64().unwrap() - se.hypot(w)).abs() < 1e-12);
     let svg = std::fs::read_to_string(&fig).unwrap();
     assert!(svg.contains("fit window") && svg.contains("d_f = "));
     assert!(std::fs::read_to_string(&slopes)

@@ -4,8 +4,9 @@
 //! (`--weighting`), over `--qmin … --qmax`; without them over `[1.5 · 2π/λ, 1]` when λ is known
 //! (`--lambda`, or the diameters of the particle file named by `--packing`), else the paper's
 //! 0.08–0.8; or over the window found by `--auto`, which refuses with "no fractal regime: …"
-//! where there is none. Reports d_f with the parts of its uncertainty (regression, bootstrap over
-//! bins, bootstrap over wave vectors, window variation), the window and its width in decades.
+//! where there is none. Reports d_f with its uncertainty (the regression error and the window
+//! variation in quadrature) and, as checks, the bootstraps over bins and over wave vectors, the
+//! window and its width in decades.
 
 use std::path::PathBuf;
 
@@ -150,15 +151,15 @@ pub fn run(mut args: Args) -> anyhow::Result<()> {
         crate::app::print_json(&report)?;
     } else {
         println!(
-            "{}: d_f = {:.4} ± {:.4}   (regression {:.4}, bootstrap over bins {:.4}, over wave \
-             vectors {:.4}, window variation {:.4})",
+            "{}: d_f = {:.4} ± {:.4}   (regression {:.4} ⊕ window variation {:.4}; checks: \
+             bootstrap over bins {:.4}, over wave vectors {:.4})",
             args.file.display(),
             fit.d_f,
             fit.uncertainty,
             fit.stderr,
+            fit.window_err,
             fit.bootstrap_bins,
-            fit.bootstrap_vectors,
-            fit.window_err
+            fit.bootstrap_vectors
         );
         println!(
             "  window {:.5} ≤ q ≤ {:.5} ({:.2} decades, {} points in {} bins, {}, {}), S ≈ {:.4e} q^-d_f, χ²_red = {:.3}",

@@ -11,6 +11,11 @@
 //! `docs/FIT_CALIBRATION.md`), equal weight per bin is unbiased where the standard-error fit
 //! missed by up to 0.2. The other weightings remain available.
 //!
+//! **Data.** Each bin's `ln S` is corrected for the bias of the log of a mean: a bin of `n` wave
+//! vectors averages `n` exponentially distributed `|ρ_q|²/N`, whose log lies `ψ(n) − ln n ≈
+//! −1/(2n)` below the log of their expectation. Uncorrected, the bins of a few vectors at small
+//! q sag and the fitted `d_f` drops (by 0.01–0.04 on the calibration fixtures).
+//!
 //! **Uncertainty**, reported in parts:
 //! - `stderr`: the regression error from the scatter of the residuals about the line
 //!   (`Σ w r² / ((G − 2) Σ w (x − x̄)²)` over `G` bins), which contains the model's misfit;
@@ -21,12 +26,17 @@
 //! - `bootstrap_vectors`: a parametric bootstrap over the wave vectors: each bin's `S` is
 //!   redrawn as the mean of its `count` exponentially distributed `|ρ_q|²/N` (a Gamma law),
 //!   with the count implied by the standard error where only that is known.
-//! - `window_err`: half the spread of `d_f` when each end of the window moves by ±0.1 decade.
+//! - `window_err`: the root-mean-square change of `d_f` over the nine windows with each end
+//!   moved by −0.1, 0 or +0.1 decade.
 //!
-//! The combined `uncertainty` is `√(max(stderr, bootstrap_bins, bootstrap_vectors)² +
-//! window_err²)`: the first three measure the same scatter in three ways (the residuals hold
-//! the vector noise too), so the largest is taken rather than their sum; the window variation is
-//! a separate, systematic part.
+//! The combined `uncertainty` is `√(stderr² + window_err²)`: the residuals hold the noise of
+//! the wave vectors and the misfit of the power law, the window variation the systematic bend
+//! of the curve towards its ends. The two bootstraps are reported as checks and not added:
+//! they measure the same scatter as the residuals, and on the calibration fixtures
+//! (`docs/FIT_CALIBRATION.md`) taking the largest of the three made the ±1σ interval cover the
+//! truth in 82–91 % of the realisations instead of about 68 % (on the windows of `--auto`,
+//! which begin in bins of a handful of vectors, the vector bootstrap exceeds the actual
+//! scatter by half).
 
 use rand::{Rng, SeedableRng};
 use rand_distr::{Distribution, Gamma};
@@ -117,7 +127,8 @@ impl FitOptions {
 pub struct PowerLawFit {
     /// The fractal dimension `d_f` (minus the log–log slope).
     pub d_f: f64,
-    /// Combined uncertainty `√(max(stderr, bootstrap_bins, bootstrap_vectors)² + window_err²)`.
+    /// Combined uncertainty `√(stderr² + window_err²)` (the regression error falls back to the
+    /// vector bootstrap where two bins leave no residual degree of freedom).
     pub uncertainty: f64,
     /// Regression standard error of `d_f` from the residuals (with the error weightings: the
     /// weighted error scaled by `max(1, χ²_red)`).
@@ -127,7 +138,8 @@ pub struct PowerLawFit {
     /// Standard deviation of `d_f` when each bin's S is redrawn from its wave vectors' noise
     /// (0 when the curve carries neither errors nor counts).
     pub bootstrap_vectors: f64,
-    /// Half the spread of `d_f` when each window end moves by ±0.1 decade.
+    /// Root-mean-square change of `d_f` over the windows with each end moved by −0.1, 0 or
+    /// +0.1 decade.
     pub window_err: f64,
     /// Amplitude `A`.
     pub amplitude: f64,
@@ -232,6 +244,24 @@ impl LogData {
             (Weighting::VectorCount, _) if curve.count.is_some() => Weighting::VectorCount,
             (Weighting::StandardError | Weighting::VectorCount, _) => Weighting::Points,
             (w, _) => w,
+        };
+        // the log of a mean of n exponential |ρ_q|²/N lies ψ(n) − ln n ≈ −1/(2n) below the log
+        // of its expectation: at small q, where bins hold a few vectors, ln S sags and the
+        // fitted slope flattens (by 0.01–0.04 on the calibration dusts); only true vector
+        // counts are corrected, not counts implied by standard errors
+        let y = match &curve.count {
+            Some(c) => idx
+                .iter()
+                .zip(y)
+                .map(|(&i, y)| {
+                    if c[i] >= 1.0 {
+                        y - log_mean_bias(c[i])
+                    } else {
+                        y
+                    }
+                })
+                .collect(),
+            None => y,
         };
         let sig = match scheme {
             Weighting::VectorCount => idx
@@ -387,10 +417,10 @@ pub fn fit_power_law_with(
     } else {
         f64::NAN
     };
-    let scatter = [stderr, bootstrap_bins, bootstrap_vectors]
+    let scatter = [stderr, bootstrap_vectors]
         .into_iter()
-        .filter(|v| v.is_finite())
-        .fold(0.0, f64::max);
+        .find(|v| v.is_finite())
+        .unwrap_or(0.0);
     let (xmin, xmax) = (data.x[sel[0]], data.x[sel[n - 1]]);
     Ok(PowerLawFit {
         d_f: -main.b,
@@ -420,6 +450,20 @@ pub fn fit_slices(
     q_max: f64,
 ) -> Result<PowerLawFit> {
     fit_power_law(&Curve::from_slices(q, s, err, count)?, q_min, q_max)
+}
+
+/// `E[ln X̄] = ψ(n) − ln n` for `X̄` the mean of `n` exponential variates of mean 1: the bias
+/// of the log of a binned S(q) of `n` wave vectors. The digamma function by its recurrence up
+/// to 10 and its asymptotic series beyond (error below 1e-10).
+pub(crate) fn log_mean_bias(n: f64) -> f64 {
+    let (mut x, mut shift) = (n, 0.0);
+    while x < 10.0 {
+        shift -= 1.0 / x;
+        x += 1.0;
+    }
+    let x2 = 1.0 / (x * x);
+    let psi = x.ln() - 0.5 / x - x2 * (1.0 / 12.0 - x2 * (1.0 / 120.0 - x2 / 252.0));
+    psi + shift - n.ln()
 }
 
 /// Statistical σ of `ln S` at point `i` for χ²: from the count where known, else 1.
@@ -495,24 +539,29 @@ fn vector_bootstrap<R: Rng>(data: &LogData, sel: &[usize], resamples: usize, rng
     std_dev(&slopes)
 }
 
-/// Half the spread of `d_f` over the windows with each end moved by −shift, 0, +shift decades.
+/// Root-mean-square change of `d_f` over the nine windows with each end at −shift, 0, +shift
+/// decades (the unshifted window counting with its zero change): a standard deviation, as
+/// the regression error it is added to (half the range of the nine, used before, is about 1.5
+/// times that and over-covered the Cantor dusts).
 pub(crate) fn window_variation(data: &LogData, lo: f64, hi: f64, shift: f64) -> f64 {
     let step = shift * std::f64::consts::LN_10;
-    let mut spread: Vec<f64> = Vec::new();
+    let mut d_f: Vec<f64> = Vec::new();
+    let mut main = f64::NAN;
     for dl in [-step, 0.0, step] {
         for dh in [-step, 0.0, step] {
             let s = data.select(lo + dl, hi + dh);
             if s.len() >= MIN_FIT_POINTS {
                 if let Some(f) = data.fit(&s, None) {
-                    spread.push(-f.b);
+                    d_f.push(-f.b);
+                    if dl == 0.0 && dh == 0.0 {
+                        main = -f.b;
+                    }
                 }
             }
         }
     }
-    if spread.len() > 1 {
-        let mx = spread.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-        let mn = spread.iter().cloned().fold(f64::INFINITY, f64::min);
-        0.5 * (mx - mn)
+    if d_f.len() > 1 && main.is_finite() {
+        (d_f.iter().map(|v| (v - main).powi(2)).sum::<f64>() / d_f.len() as f64).sqrt()
     } else {
         0.0
     }
@@ -658,6 +707,41 @@ mod tests {
             f.bootstrap_vectors, 0.0,
             "no errors or counts: no vector noise"
         );
+    }
+
+    #[test]
+    fn log_of_a_binned_mean_is_corrected_for_its_bias() {
+        // ψ(1) = −γ, ψ(2) = 1 − γ, and −1/(2n) − 1/(12n²) for large n
+        let gamma = 0.577_215_664_901_532_9;
+        assert!((log_mean_bias(1.0) + gamma).abs() < 1e-10);
+        assert!((log_mean_bias(2.0) - (1.0 - gamma - 2f64.ln())).abs() < 1e-10);
+        let n = 1e4;
+        assert!((log_mean_bias(n) + 0.5 / n + 1.0 / (12.0 * n * n)).abs() < 1e-14);
+        // a power law sampled by bins of 2–40 vectors: without the correction the small-q
+        // bins sag by up to 0.27 in ln S and d_f drops
+        let q = log_grid(0.01, 1.0, 21);
+        let s: Vec<f64> = q.iter().map(|v| v.powf(-1.7)).collect();
+        let count: Vec<f64> = q
+            .iter()
+            .map(|v| (40.0 * v.powf(0.8)).max(2.0).round())
+            .collect();
+        let (mut with, mut without) = (0.0, 0.0);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let runs = 200;
+        for _ in 0..runs {
+            let sm: Vec<f64> = s
+                .iter()
+                .zip(&count)
+                .map(|(&v, &c)| gamma_mean(&mut rng, v, c as usize))
+                .collect();
+            let c = Curve::from_slices(&q, &sm, None, Some(&count)).unwrap();
+            with += fit_power_law(&c, 0.01, 1.0).unwrap().d_f - 1.7;
+            let c = Curve::from_slices(&q, &sm, None, None).unwrap();
+            without += fit_power_law(&c, 0.01, 1.0).unwrap().d_f - 1.7;
+        }
+        let (with, without) = (with / runs as f64, without / runs as f64);
+        assert!(with.abs() < 0.01, "corrected bias {with}");
+        assert!(without < -0.02, "uncorrected bias {without}");
     }
 
     #[test]
