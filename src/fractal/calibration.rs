@@ -45,6 +45,32 @@ impl Fixture {
         }
     }
 
+    /// The d_f that a fit over the default window finds on the fixture's ensemble-mean S(q),
+    /// the truth the calibration holds the estimators to. For a Cantor dust this is its
+    /// similarity dimension (the random scale `b^u` of the realisations averages the ripples
+    /// out). For a Lévy dust it is the log-bin fit of the exact mean S(q)
+    /// ([`LevyDust::mean_structure_factor`]) over the window: a finite flight's S(q) bends
+    /// slowly towards its plateau, so that slope lies 0.02–0.05 below α (the nominal
+    /// dimension, [`Fixture::dimension`]).
+    pub fn window_dimension(&self) -> Result<f64> {
+        fn levy<const D: usize>(d: &LevyDust<D>) -> Result<f64> {
+            let (lo, hi) = lambda_window(d.lambda())?;
+            // centres of the log-spaced bins of `powerjam sq` inside the window
+            let per = FitOptions::default().bins_per_decade;
+            let q: Vec<f64> = ((lo.log10() * per).floor() as i64..=(hi.log10() * per) as i64)
+                .map(|i| 10f64.powf((i as f64 + 0.5) / per))
+                .filter(|&q| q >= lo && q <= hi)
+                .collect();
+            let s: Vec<f64> = q.iter().map(|&q| d.mean_structure_factor(q)).collect();
+            Ok(fit_power_law_with(&Curve::new(q, s)?, lo, hi, &FitOptions::default())?.d_f)
+        }
+        match self {
+            Fixture::Levy2(d) => levy(d),
+            Fixture::Levy3(d) => levy(d),
+            other => Ok(other.dimension()),
+        }
+    }
+
     /// The largest length of the structure, the analogue of a packing's λ (in units where
     /// the fit window ends at q = 1).
     pub fn lambda(&self) -> f64 {
@@ -117,8 +143,13 @@ impl Fixture {
 /// The calibration set: random Cantor dusts in 2d (b = 4, five levels) and 3d (b = 3, five
 /// levels) at several dimensions, and Lévy dusts in 2d and 3d. Their self-similarity reaches
 /// below the end of the window at q = 1 (smallest cubes of side 1/4 and 1/3, Lévy steps from
-/// 0.02), so the window tests the estimator on the power law, its ripples and the rollover at
-/// 2π/λ, not on the end of the structure at the smallest scale.
+/// 0.2), so the window tests the estimator on the power law, its ripples and the rollover at
+/// 2π/λ, not on the end of the structure at the smallest scale. Like a packing, every fixture
+/// fills its periodic cell (side 2λ, or λ for the 3d dusts) with independent copies of the
+/// structure, so that S(q) averages over many of them and its wave vectors are close to
+/// independent: the premise of the fit's vector bootstrap. A lone Lévy flight in a cell a dozen
+/// times its extent breaks it (its S(q) scatters from one flight to the next 4 to 50 times more
+/// than the bins' standard errors say, see docs/FIT_CALIBRATION.md).
 pub fn calibration_set() -> Vec<Fixture> {
     let c2 = |m| {
         Fixture::Cantor2(CantorDust {
@@ -143,19 +174,21 @@ pub fn calibration_set() -> Vec<Fixture> {
         c2(8),
         c3(6),
         c3(9),
+        // λ = 0.2 · 3154^(1/1.2) = 165, cell 2λ, 16 flights per λ²
         Fixture::Levy2(LevyDust {
             alpha: 1.2,
-            points: 50_000,
-            step: 0.02,
-            box_side: 2000.0,
-            flights: 2,
+            points: 3154,
+            step: 0.2,
+            box_side: 330.0,
+            flights: 64,
         }),
+        // λ = 0.2 · 2505^(1/1.3) = 82, cell 2λ, 16 flights per λ³
         Fixture::Levy3(LevyDust {
             alpha: 1.3,
-            points: 50_000,
-            step: 0.02,
-            box_side: 1000.0,
-            flights: 2,
+            points: 2505,
+            step: 0.2,
+            box_side: 165.0,
+            flights: 128,
         }),
     ]
 }
@@ -165,7 +198,10 @@ pub fn calibration_set() -> Vec<Fixture> {
 pub struct Realisation {
     pub fixture: String,
     pub dim: usize,
+    /// [`Fixture::window_dimension`]: what the bias and coverage are measured against.
     pub truth: f64,
+    /// [`Fixture::dimension`]: the dimension of the construction.
+    pub nominal: f64,
     pub lambda: f64,
     pub seed: u64,
     /// Over the default window of λ.
@@ -179,8 +215,9 @@ pub struct Realisation {
 /// S(q) up to this q: the default window ends at 1 and its variation reaches 10^0.1.
 pub const Q_MAX: f64 = 2.0;
 
-/// Fits realisation `seed` of `f` over the default window of its λ and by the automatic search.
-pub fn realise(fixture: &Fixture, seed: u64, opts: &FitOptions) -> Result<Realisation> {
+/// Fits realisation `seed` of `f` over the default window of its λ and by the automatic search;
+/// `truth` is the fixture's [`Fixture::window_dimension`].
+pub fn realise(fixture: &Fixture, seed: u64, opts: &FitOptions, truth: f64) -> Result<Realisation> {
     let f = &fixture.realisation(seed);
     let lambda = f.lambda();
     let sq = f.structure_factor(seed, Q_MAX)?;
@@ -198,7 +235,8 @@ pub fn realise(fixture: &Fixture, seed: u64, opts: &FitOptions) -> Result<Realis
     Ok(Realisation {
         fixture: fixture.name(),
         dim: f.dim(),
-        truth: f.dimension(),
+        truth,
+        nominal: f.dimension(),
         lambda,
         seed,
         window,
@@ -255,18 +293,26 @@ impl Coverage {
     }
 }
 
-/// [`realise`] for seeds `0..realisations` of every fixture, in parallel.
+/// [`realise`] for seeds `0..realisations` of every fixture, in parallel, against each
+/// fixture's [`Fixture::window_dimension`].
 pub fn calibrate(
     fixtures: &[Fixture],
     realisations: u64,
     opts: &FitOptions,
 ) -> Result<Vec<Realisation>> {
     use rayon::prelude::*;
-    let jobs: Vec<(&Fixture, u64)> = fixtures
+    let truths: Vec<f64> = fixtures
+        .par_iter()
+        .map(Fixture::window_dimension)
+        .collect::<Result<_>>()?;
+    let jobs: Vec<(&Fixture, f64, u64)> = fixtures
         .iter()
-        .flat_map(|f| (0..realisations).map(move |s| (f, s)))
+        .zip(&truths)
+        .flat_map(|(f, &t)| (0..realisations).map(move |s| (f, t, s)))
         .collect();
-    jobs.par_iter().map(|(f, s)| realise(f, *s, opts)).collect()
+    jobs.par_iter()
+        .map(|&(f, t, s)| realise(f, s, opts, t))
+        .collect()
 }
 
 /// Window-fit and `--auto` coverage of the realisations whose fixture passes `keep`.

@@ -11,7 +11,14 @@
 //! - [`LevyDust`]: the stops of a Lévy flight, steps of Pareto-distributed length
 //!   (`P(l > x) = (x/ℓ)^−α`, `x ≥ ℓ`) in uniformly random directions: a fractal of dimension
 //!   `α` (for `α < 2 ≤ D`) between `ℓ` and the flight's extent `ℓ N^{1/α}`. Its S(q) is smooth
-//!   (no hierarchy), with corrections of relative order `(qℓ)^{2−α}` near the small-scale end.
+//!   (no hierarchy), with corrections of relative order `(qℓ)^{2−α}` near the small-scale end
+//!   and `(qλ)^{−α}` near the large one: its ensemble mean is
+//!   `1 + 2φ/(1−φ) − 2φ(1−φ^N)/(N(1−φ)²)` with `φ(q)` the mean of `J₀(ql)` (2d) or
+//!   `sin(ql)/(ql)` (3d) over the steps, whose log–log slope stays 0.01–0.05 below `α` for `qλ`
+//!   from 10 to 100 (the rollover of a finite flight is slow). One flight's S(q) does not self-average: it is set by its few longest
+//!   steps, so one flight differs from the next by far more than the noise of its wave
+//!   vectors; many flights in one cell (`flights`) average that out, as the many regions of a
+//!   packing do.
 //!
 //! Both are written as packings (every point a particle of diameter `ℓ`), so they go through
 //! the same LAMMPS dump, `powerjam sq` and `powerjam fit` path as a jammed packing.
@@ -139,8 +146,9 @@ pub struct LevyDust<const D: usize> {
     pub step: f64,
     /// Side of the periodic cell; make it several times the extent `ℓ N^{1/α}`.
     pub box_side: f64,
-    /// Independent flights of `points` stops each, started at random places: several average
-    /// out the variation from realisation to realisation that the few longest steps cause.
+    /// Independent flights of `points` stops each, started at random places: many of them,
+    /// filling the cell, average out the variation from flight to flight that the few longest
+    /// steps cause.
     pub flights: usize,
 }
 
@@ -153,6 +161,40 @@ impl<const D: usize> LevyDust<D> {
     /// One flight's extent `ℓ N^{1/α}`: the largest length of the structure.
     pub fn lambda(&self) -> f64 {
         self.step * (self.points as f64).powf(1.0 / self.alpha)
+    }
+
+    /// The longest step: steps are cut at half the cell, beyond which they would wrap.
+    fn longest_step(&self) -> f64 {
+        0.5 * self.box_side
+    }
+
+    /// `1 − φ(q)`, `φ` the mean of `e^{iq·l}` over the steps: `J₀(ql)` averaged over the step
+    /// lengths in 2d, `sin(ql)/(ql)` in 3d. Computed in `t = ln(l/ℓ)`, where the Pareto law
+    /// is `α e^{−αt}` up to the cut (which holds the rest of the law), by Simpson's rule on a
+    /// grid that resolves the oscillation of the longest steps.
+    fn one_minus_phi(&self, q: f64) -> f64 {
+        let (a, l0, cut) = (self.alpha, self.step, self.longest_step());
+        let t_max = (cut / l0).ln().max(0.0);
+        let per = std::f64::consts::TAU / (q * cut);
+        let n = (((t_max / per.min(0.5)) * 16.0).ceil() as usize).max(64) & !1;
+        let h = t_max / n as f64;
+        let f = |t: f64| a * (-a * t).exp() * one_minus_kernel::<D>(q * l0 * t.exp());
+        let mut sum = f(0.0) + f(t_max);
+        for k in 1..n {
+            sum += if k % 2 == 1 { 4.0 } else { 2.0 } * f(k as f64 * h);
+        }
+        sum * h / 3.0 + (-a * t_max).exp() * one_minus_kernel::<D>(q * cut)
+    }
+
+    /// The ensemble mean of S(q) of the cell: that of one flight of `N` stops,
+    /// `1 + 2φ/(1−φ) − 2φ(1−φᴺ)/(N(1−φ)²)` (stops `k` steps apart contribute `φᵏ`), the
+    /// cross terms of independent flights averaging to zero at every `q ≠ 0` of the cell.
+    pub fn mean_structure_factor(&self, q: f64) -> f64 {
+        let om = self.one_minus_phi(q);
+        let phi = 1.0 - om;
+        let n = self.points as f64;
+        let one_minus_phi_n = -(n * (-om).ln_1p()).exp_m1();
+        1.0 + 2.0 * phi / om - 2.0 * phi * one_minus_phi_n / (n * om * om)
     }
 
     /// One realisation as a packing (points of diameter `ℓ`) in a cubic periodic cell.
@@ -180,7 +222,7 @@ impl<const D: usize> LevyDust<D> {
             positions.push(cell.wrap(&r).0);
             let u: f64 = 1.0 - rng.random::<f64>();
             // steps longer than half the box would wrap onto themselves
-            let len = (self.step * u.powf(-1.0 / self.alpha)).min(0.5 * self.box_side);
+            let len = (self.step * u.powf(-1.0 / self.alpha)).min(self.longest_step());
             let dir = loop {
                 let v = Vector::<D>::from_fn(|_, _| StandardNormal.sample(&mut rng));
                 let n = v.norm();
@@ -192,6 +234,27 @@ impl<const D: usize> LevyDust<D> {
         }
         let n = positions.len();
         Ok(Packing::new(cell, positions, vec![self.step; n]))
+    }
+}
+
+/// `1 − ⟨e^{i x n̂·ê}⟩` over the directions `n̂` of D dimensions: `1 − J₀(x)` in 2d (the
+/// trapezoid rule over the circle, exact to rounding once its nodes outnumber the oscillations
+/// of the integrand), `1 − sin(x)/x` in 3d; written as `2 sin²(·/2)` and a series so that small
+/// `x` loses no digits.
+fn one_minus_kernel<const D: usize>(x: f64) -> f64 {
+    if D == 2 {
+        let m = (x + 12.0 * x.cbrt() + 16.0).ceil() as usize;
+        let s: f64 = (0..m)
+            .map(|k| {
+                let c = (std::f64::consts::TAU * k as f64 / m as f64).cos();
+                2.0 * (0.5 * x * c).sin().powi(2)
+            })
+            .sum();
+        s / m as f64
+    } else if x < 1e-2 {
+        x * x / 6.0 * (1.0 - x * x / 20.0)
+    } else {
+        1.0 - x.sin() / x
     }
 }
 
@@ -274,6 +337,61 @@ mod tests {
         }
         .packing(0)
         .is_err());
+    }
+
+    #[test]
+    fn direction_averages_are_bessel_and_sinc() {
+        // J₀(1), J₀(10), J₀(100)
+        for (x, j0) in [
+            (1.0, 0.765_197_686_557_966_6),
+            (10.0, -0.245_935_764_451_348_3),
+            (100.0, 0.019_985_850_304_223_12),
+        ] {
+            assert!((one_minus_kernel::<2>(x) - (1.0 - j0)).abs() < 1e-13, "{x}");
+        }
+        assert!((one_minus_kernel::<3>(2.0) - (1.0 - 2f64.sin() / 2.0)).abs() < 1e-15);
+        assert!((one_minus_kernel::<3>(1e-3) - (1e-6 / 6.0 - 1e-12 / 120.0)).abs() < 1e-20);
+        let x: f64 = 1e-4;
+        let series = x * x / 4.0 - x.powi(4) / 64.0;
+        assert!((one_minus_kernel::<2>(x) / series - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn levy_mean_structure_factor_is_the_flights_average() {
+        // 400 flights of 500 stops in 2d: the binned S(q) of the cell against the exact mean,
+        // bin by bin within 4 of its standard errors; the finite-N term is 20 % at the smallest q
+        let d = LevyDust::<2> {
+            alpha: 1.2,
+            points: 500,
+            step: 0.5,
+            box_side: 150.0,
+            flights: 400,
+        };
+        let p = d.packing(5).unwrap();
+        let sq = crate::sq::StructureFactor {
+            q_max: 1.0,
+            ..Default::default()
+        }
+        .compute(&p, &crate::sq::Weights::Unit)
+        .unwrap();
+        let mut checked = 0;
+        for b in sq.bins.iter().filter(|b| b.q > 0.08 && b.count >= 20) {
+            let want = d.mean_structure_factor(b.q);
+            let err = b.s_err.unwrap();
+            assert!(
+                (b.s - want).abs() < 4.0 * err,
+                "q {}: {} ± {err} against {want}",
+                b.q,
+                b.s
+            );
+            checked += 1;
+        }
+        assert!(checked >= 7, "{checked} bins");
+        // the plateau N below the rollover and the power law above
+        let tail = d.mean_structure_factor(1e-5);
+        assert!((tail / 500.0 - 1.0).abs() < 1e-3, "S(0) = {tail}");
+        let r = d.mean_structure_factor(0.4) / d.mean_structure_factor(0.8);
+        assert!((r.log2() - 1.2).abs() < 0.1, "slope {}", r.log2());
     }
 
     impl LevyDust<3> {
