@@ -160,10 +160,13 @@ fn lammps_judges<const D: usize>(n: &str, phi0: &str) {
         worst.1
     );
     // the minimiser's own worst residual is LAMMPS's, to round-off (a contact it missed or
-    // counted wrongly would show here first)
+    // counted wrongly would show here first). The round-off is that of the written positions:
+    // ε L per coordinate moves each contact force by k_n ε L, and a net force of ~10⁻³ p_a D²
+    // is a near-cancellation of a dozen such forces, so the bound is absolute:
+    // 20 k_n ε L / p_a ≈ 10⁻⁹ for L ≈ 30, p_a = 10⁻⁴ (a missed contact would be ≳ 10⁻²).
     let own = summary["residual"].as_f64().unwrap();
     assert!(
-        (worst.1 - own).abs() < 1e-8 * own,
+        (worst.1 - own).abs() < 1e-9,
         "worst residual: LAMMPS {} against the minimiser's {own}",
         worst.1
     );
