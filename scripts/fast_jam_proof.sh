@@ -16,8 +16,9 @@
 # docs/results/fast_jam/DIM/ so that finished runs can be committed as they land.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-cargo build --release --quiet
-P=$PWD/target/release/powerjam
+# POWERJAM_BIN: a copy of the binary, so that a rebuild during a long series changes nothing
+if [ -z "${POWERJAM_BIN:-}" ]; then cargo build --release --quiet; fi
+P=${POWERJAM_BIN:-$PWD/target/release/powerjam}
 DIM=${1:?usage: scripts/fast_jam_proof.sh DIM [K] [WORKDIR]}
 K=${2:-8}
 W=${3:-target/fast_jam_proof/$DIM}

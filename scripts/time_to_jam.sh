@@ -12,16 +12,18 @@
 # Resumable: finished runs (summary.json or a timeout mark) are skipped. The table is
 # docs/results/time_to_jam.csv; charts docs/figures/time_to_jam_{N2,N3,lambda}.png.
 # Usage: scripts/time_to_jam.sh [WORKDIR]   (ROUTES="minimize paper" to choose routes,
-#        NBIG2="1 3 10", NBIG3="1 3", LAMBDAS="8 16 32" to choose sizes)
+#        NBIG2="1 3 10", NBIG3="1 3", LAMBDAS="8 16 32" to choose sizes; an empty list
+#        skips its series)
 set -euo pipefail
 cd "$(dirname "$0")/.."
-cargo build --release --quiet
-P=$PWD/target/release/powerjam
+# POWERJAM_BIN: a copy of the binary, so that a rebuild during a long series changes nothing
+if [ -z "${POWERJAM_BIN:-}" ]; then cargo build --release --quiet; fi
+P=${POWERJAM_BIN:-$PWD/target/release/powerjam}
 W=${1:-target/time_to_jam}
-ROUTES=${ROUTES:-minimize masses paper lammps}
-NBIG2=${NBIG2:-1 3 10 30 100 300}
-NBIG3=${NBIG3:-1 3 10 30 100}
-LAMBDAS=${LAMBDAS:-8 16 32 64 128}
+ROUTES=${ROUTES-minimize masses paper lammps}
+NBIG2=${NBIG2-1 3 10 30 100 300}
+NBIG3=${NBIG3-1 3 10 30 100}
+LAMBDAS=${LAMBDAS-8 16 32 64 128}
 BUDGET=${BUDGET:-3600}
 mkdir -p "$W" docs/results docs/figures
 export POWERJAM_NO_PROGRESS=1
@@ -80,7 +82,7 @@ for d in sorted(glob.glob(os.path.join(w, '*-*-*-*-*-*'))):
                 n = int(line.split()[0]); break
     rows.append(dict(series=tag, dim=dim, beta=beta, lam=lam, n_big=nbig, n=n, route=route,
                      halted=bool(s.get('halted')), work=s.get('evaluations') or s.get('steps'),
-                     wall_s=s.get('wall_seconds'), rho=s.get('phi')))
+                     wall_s=s.get('wall_seconds'), rho=s.get('rho')))
 with open('docs/results/time_to_jam.csv', 'w', newline='') as f:
     c = csv.DictWriter(f, fieldnames=['series', 'dim', 'beta', 'lam', 'n_big', 'n', 'route',
                                       'halted', 'work', 'wall_s', 'rho'])

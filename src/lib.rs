@@ -22,6 +22,7 @@ pub mod contacts;
 pub mod dem;
 pub mod error;
 pub mod fractal;
+pub mod jam;
 pub mod lammps;
 pub mod mechanics;
 pub mod neighbor;

@@ -66,7 +66,7 @@ fn compare<const D: usize>(n: usize, lambda: f64, seeds: &[u64]) {
             assert_eq!(s["halted"], true, "{engine} seed {seed} did not jam: {s}");
             let fin = powerjam::lammps::data::read_data_dim::<D>(&out.join("final.data")).unwrap();
             let (phi_r, z_nr) = dem_common::network(&fin);
-            let phi = s["phi"].as_f64().unwrap();
+            let phi = s["rho"].as_f64().unwrap();
             // the data file is the run's state to within one step of box motion: LAMMPS 2024
             // writes it one barostat step after the thermo row it halts on (seen as 1.4e-6 and
             // 2.0e-6 in ρ on seeds 45 and 41), and one step moves the volume by at most

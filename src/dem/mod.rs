@@ -23,7 +23,7 @@
 //! let packing = powerjam::lammps::data::read_data_dim::<3>("in.data".as_ref()).unwrap();
 //! let out = dem::jam(&packing, &JamParams::paper(3, 1e-4), &EngineOptions::default(), &mut Silent)
 //!     .unwrap();
-//! println!("φ = {} after {} steps", out.summary.final_row.phi, out.summary.steps);
+//! println!("ρ = {} after {} steps", out.summary.final_row.rho, out.summary.steps);
 //! ```
 
 pub mod barostat;

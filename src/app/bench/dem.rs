@@ -80,7 +80,7 @@ struct Report {
     dim: usize,
     particles: usize,
     lambda: f64,
-    phi: f64,
+    rho: f64,
     steps: u64,
     skin: f64,
     runs: Vec<EngineRun>,
@@ -258,7 +258,7 @@ fn go<const D: usize>(args: &Args, pk: Packing<D>) -> anyhow::Result<()> {
         dim: D,
         particles: pk.len(),
         lambda,
-        phi: pk.rho(),
+        rho: pk.rho(),
         steps: args.steps,
         skin: args.skin,
         runs,
@@ -271,7 +271,7 @@ fn go<const D: usize>(args: &Args, pk: Packing<D>) -> anyhow::Result<()> {
     }
     println!(
         "{}d, N = {}, λ = {:.1}, φ = {:.4}, {} steps, skin {}",
-        D, report.particles, report.lambda, report.phi, report.steps, report.skin
+        D, report.particles, report.lambda, report.rho, report.steps, report.skin
     );
     for r in &report.runs {
         let split: Vec<String> = r

@@ -34,7 +34,6 @@ use report::fit_text;
 use steps::{auto_fit_step, fit_step, jam_step, series_steps, sq_plot_step};
 
 use crate::app::fit::{fit_curve, FitReport};
-use crate::app::jam;
 use crate::contacts::Analysis;
 use crate::fractal::{Curve, PowerLawFit};
 use crate::lammps::particles::{read_particles, Particles, ReadOptions};
@@ -212,16 +211,6 @@ fn path_str(p: &Path) -> String {
     p.display().to_string()
 }
 
-/// What the demo reads of a jam's `summary.json` (a missing key is an error, not a default).
-#[derive(Debug, serde::Deserialize)]
-struct JamSummary {
-    particles: u64,
-    halted: bool,
-    steps: u64,
-    wall_seconds: f64,
-    resumed_from_step: Option<u64>,
-}
-
 /// A subcommand line (the words after `powerjam`) as the shell would show it.
 fn shell_line(words: &[String]) -> String {
     let quoted =
@@ -294,14 +283,10 @@ impl SceneRun<'_> {
     }
 
     /// Step 2, jamming at constant pressure with the native engine (resumes an interrupted run).
-    fn jam(&mut self) -> anyhow::Result<JamSummary> {
+    fn jam(&mut self) -> anyhow::Result<crate::jam::Summary> {
         let (args, words) = jam_step(self.scene, &self.dir, self.threads);
         self.record(&words);
-        let path = args.output.join("summary.json");
-        jam::run(args)?;
-        let text = std::fs::read_to_string(&path)
-            .with_context(|| format!("cannot read {}", path.display()))?;
-        serde_json::from_str(&text).with_context(|| format!("{}", path.display()))
+        Ok(crate::jam::run(&args.job())?)
     }
 
     /// Step 3, contacts and rattlers of the final state (the library's analysis, written as
@@ -503,11 +488,11 @@ fn run_scene(scene: &Scene, dir: &Path, threads: usize) -> anyhow::Result<SceneR
     let results = run.structure_factors(&particles, &analysis, sets)?;
     let curves: Vec<Curve> = results.iter().map(Curve::from).collect();
     let ([fit_all, fit_nr], auto_fit) = run.fits(sets, &curves)?;
-    run.charts(&curves, &[fit_all.clone(), fit_nr.clone()], jam.particles)?;
+    run.charts(&curves, &[fit_all.clone(), fit_nr.clone()], jam.particles as u64)?;
     Ok(SceneReport {
         scene: scene.clone(),
         folder: path_str(dir),
-        particles: jam.particles,
+        particles: jam.particles as u64,
         n_big: generated.n_big as u64,
         halted: jam.halted,
         steps: jam.steps,

@@ -35,7 +35,7 @@ pub struct ThermoRow {
     /// Virial pressure tensor, LAMMPS order (xx, yy, zz, xy, xz, yz).
     pub pressure: [f64; 6],
     /// Packing fraction.
-    pub phi: f64,
+    pub rho: f64,
     pub lengths: Vec<f64>,
     /// xy (2d) or xy, xz, yz (3d).
     pub tilts: Vec<f64>,
@@ -113,7 +113,7 @@ impl ThermoRow {
         v.extend(Self::state_values(
             dim,
             &self.pressure,
-            self.phi,
+            self.rho,
             &self.lengths,
             &self.tilts,
         ));
@@ -129,7 +129,7 @@ pub struct Progress {
     pub max_steps: u64,
     pub ke: f64,
     pub pressure_error: f64,
-    pub phi: f64,
+    pub rho: f64,
     pub wall: Duration,
 }
 

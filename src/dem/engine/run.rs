@@ -72,7 +72,7 @@ impl<const D: usize> Engine<D> {
             step: self.st.step,
             ke: ke.per_particle,
             pressure: p,
-            phi: self.rho(),
+            rho: self.rho(),
             lengths: (0..D).map(|a| self.st.domain.prd(a)).collect(),
             tilts: if D == 2 {
                 vec![self.st.domain.tilt[0]]
@@ -174,7 +174,7 @@ impl<const D: usize> Engine<D> {
                     max_steps: self.st.params.max_steps,
                     ke: e.per_particle,
                     pressure_error: halt::pressure_error::<D>(&p, self.st.params.pressure),
-                    phi: self.rho(),
+                    rho: self.rho(),
                     wall: start.elapsed(),
                 });
                 ke = Some(e);

@@ -1,0 +1,132 @@
+//! The minimisation route: start or resume the enthalpy minimiser, run it to the halt, write.
+
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use super::{JamRun, Method, Summary};
+use crate::dem::minimize::{MinimizeObserver, MinimizeRow, Minimizer};
+use crate::dem::{checkpoint, ThermoRow};
+use crate::error::{Error, Result};
+use crate::lammps::particles::read_particles;
+use crate::packing::AnyPacking;
+
+pub(super) fn run(job: &JamRun) -> Result<Summary> {
+    if job.protocol.three.dump_every > 0 || job.protocol.two.dump_every > 0 {
+        return Err(Error::Param(
+            "--dump-every applies to --protocol paper (a minimisation has no trajectory)".into(),
+        ));
+    }
+    let threads = job.options.threads;
+    let ckpt = job.checkpoint_path();
+    if job.resume && ckpt.is_file() {
+        if !checkpoint::is_minimizer(&ckpt) {
+            return Err(Error::Param(format!(
+                "{} holds a --protocol paper run; resume it without --protocol minimize",
+                ckpt.display()
+            )));
+        }
+        let (dim, state, _) = checkpoint::load_minimizer(&ckpt)?;
+        let from = state.iterations();
+        eprintln!("resuming {} at iteration {from}", ckpt.display());
+        return match dim {
+            2 => finish(job, Minimizer::<2>::from_state(state, threads)?, Some(from)),
+            3 => finish(job, Minimizer::<3>::from_state(state, threads)?, Some(from)),
+            d => Err(Error::Param(format!("{}: a {d}d checkpoint", ckpt.display()))),
+        };
+    }
+    let params = &job.minimize;
+    match read_particles(&job.input, &job.read)?.packing {
+        AnyPacking::Two(p) => finish(job, Minimizer::new(&p, params, threads)?, None),
+        AnyPacking::Three(p) => finish(job, Minimizer::new(&p, params, threads)?, None),
+    }
+}
+
+/// The minimiser's outputs while it runs: progress bar and periodic checkpoints.
+struct Watcher {
+    pressure: f64,
+    dir: PathBuf,
+    every: Duration,
+    last: Instant,
+    bar: indicatif::ProgressBar,
+}
+
+impl<const D: usize> MinimizeObserver<D> for Watcher {
+    fn thermo(&mut self, row: &MinimizeRow) -> Result<()> {
+        self.bar.set_position(row.evaluations);
+        self.bar.set_message(format!(
+            "it {} |F|/pD {:.2e} |ΔP|/p_a {:.2e} ρ {:.5}",
+            row.iteration,
+            row.residual,
+            crate::dem::halt::pressure_error::<D>(&row.pressure, self.pressure),
+            row.rho
+        ));
+        Ok(())
+    }
+
+    fn checkpoint(&mut self, m: &Minimizer<D>) -> Result<()> {
+        if self.last.elapsed() < self.every {
+            return Ok(());
+        }
+        super::write_minimize_csv(&self.dir.join("thermo.csv"), D, m.thermo_rows())?;
+        checkpoint::save_minimizer(m, serde_json::json!({}), &self.dir.join("checkpoint.bin"))?;
+        self.last = Instant::now();
+        Ok(())
+    }
+}
+
+fn finish<const D: usize>(
+    job: &JamRun,
+    mut m: Minimizer<D>,
+    resumed: Option<u64>,
+) -> Result<Summary> {
+    let params = m.params().clone();
+    let bar = crate::progress::bar(params.max_evaluations, "minimize");
+    bar.set_position(m.evaluations());
+    let mut w = Watcher {
+        pressure: params.pressure,
+        dir: job.output.clone(),
+        every: Duration::from_secs_f64(job.checkpoint_every.max(0.0)),
+        last: Instant::now(),
+        bar,
+    };
+    let out = m.run(&mut w)?;
+    w.bar.finish_and_clear();
+    let dir = &job.output;
+    super::write_minimize_csv(&dir.join("thermo.csv"), D, m.thermo_rows())?;
+    let packing = m.packing()?;
+    crate::lammps::data::write_data(
+        &dir.join("final.data"),
+        &packing,
+        "powerjam jam --protocol minimize",
+    )?;
+    crate::lammps::dump::write_dump(&dir.join("final.dump"), &packing, out.iterations, &[])?;
+    checkpoint::save_minimizer(&m, serde_json::json!({}), &dir.join("checkpoint.bin"))?;
+    let row = &out.final_row;
+    let mut s = Summary::base(
+        job,
+        Method::Minimize,
+        "enthalpy".into(),
+        D,
+        m.len(),
+        job.protocol.get(D).clone(),
+        &["thermo.csv", "final.data", "final.dump", "checkpoint.bin"],
+    );
+    s.halted = out.halted;
+    s.steps = out.iterations;
+    s.rho = row.rho;
+    s.ke_per_particle = 0.0;
+    s.pressure = ThermoRow::pressure_slots(D)
+        .iter()
+        .map(|&k| row.pressure[k])
+        .collect();
+    s.wall_seconds = out.wall;
+    s.neighbor_builds = Some(out.neighbor_builds);
+    s.resumed_from_step = resumed;
+    s.evaluations = Some(out.evaluations);
+    s.residual = Some(row.residual);
+    s.minimize = Some(params);
+    s.minimize_timing = Some(out.timing);
+    s.capped_steps = Some(out.capped_steps);
+    s.backtracks = Some(out.backtracks);
+    Ok(s)
+}

@@ -1,0 +1,284 @@
+//! The whole life of a jam, in one call: [`run`] starts from a particle file (or resumes from the
+//! checkpoint in the output folder), takes the chosen route to its halt, and leaves the same
+//! files whichever route it took.
+//!
+//! Routes ([`Route`]):
+//! - **paper**: the paper's protocol in the native engine — damped dynamics of the elastic and
+//!   dissipative contact force under the Berendsen-style barostat, halted when every stress
+//!   component is within `tol_p` of its target and the kinetic energy per particle is below
+//!   `tol_ke` ([`crate::dem`]);
+//! - **minimize**: enthalpy minimisation `U + p_a V` with the cell as degrees of freedom,
+//!   halted on the stresses and on max_i |F_i| / (p_a D_i^(d−1)) ([`crate::dem::minimize`]);
+//! - **LAMMPS**: the paper's protocol in either LAMMPS build, through the decks of
+//!   [`crate::lammps::deck`].
+//!
+//! The output folder holds `thermo.csv`, `final.data` and `final.dump` (the jammed state),
+//! `traj.dump` (paper route, every `dump_every` steps) and `summary.json` ([`Summary`]). The
+//! native routes also keep `checkpoint.bin`, rewritten atomically every `checkpoint_every`
+//! seconds; a run with `resume` continues from it and ends in the same state, bit for bit, as a
+//! run that was never interrupted (with the same thread count). The final state is a checkpoint
+//! too, so resuming a finished run changes nothing.
+//!
+//! Masses do not enter the static force balance, only the speed of the damped dynamics:
+//! [`JamRun::masses`] replaces the file's per-atom densities before a dynamics run (the
+//! surface masses of [`Masses::Surface`] are the fast choice at broad size ratios).
+
+mod lammps;
+mod minimize;
+mod native;
+mod tables;
+
+use std::path::PathBuf;
+
+use serde::Serialize;
+
+use crate::dem::minimize::{MinimizeParams, MinimizeTiming};
+use crate::dem::{EngineOptions, Timing};
+use crate::error::{Error, Result};
+use crate::lammps::deck::NeighborStyle;
+use crate::lammps::particles::ReadOptions;
+use crate::packing::Masses;
+use crate::protocol::JamParams;
+
+pub use tables::{write_minimize_csv, write_thermo_csv};
+
+/// Which engine runs the protocol.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize)]
+pub enum EngineChoice {
+    /// The native engine (this program).
+    #[value(name = "rust")]
+    Rust,
+    /// Debian's LAMMPS 29Sep2021 with the fix-deform-variable deck.
+    #[value(name = "lammps-2021")]
+    Lammps2021,
+    /// LAMMPS ≥ 2024 with the fix-deform/pressure deck.
+    #[value(name = "lammps-2024")]
+    Lammps2024,
+}
+
+/// How the native engine reaches the jammed state.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    /// The paper's protocol: damped dynamics under the barostat, halted on pressure and KE.
+    Paper,
+    /// Enthalpy minimisation with the cell as degrees of freedom (preconditioned L-BFGS),
+    /// halted on the stresses and the force balance of every particle.
+    Minimize,
+}
+
+/// The protocol in each dimension: the particle file (or the checkpoint) decides which applies,
+/// and the defaults that depend on the dimension (the barostat's τ) differ.
+#[derive(Clone, Debug)]
+pub struct Protocols {
+    pub two: JamParams,
+    pub three: JamParams,
+}
+
+impl Protocols {
+    /// The paper's protocol at pressure `p_a` in both dimensions.
+    pub fn paper(pressure: f64) -> Self {
+        Protocols {
+            two: JamParams::paper(2, pressure),
+            three: JamParams::paper(3, pressure),
+        }
+    }
+
+    /// The parameters for a `dim`-dimensional packing.
+    pub fn get(&self, dim: usize) -> &JamParams {
+        if dim == 2 {
+            &self.two
+        } else {
+            &self.three
+        }
+    }
+}
+
+/// Everything a jam needs: where to read, where to write, which route and its settings.
+#[derive(Clone, Debug)]
+pub struct JamRun {
+    /// LAMMPS data file or dump to start from (unused when resuming from a checkpoint).
+    pub input: PathBuf,
+    /// How to read it (frame, dimension override).
+    pub read: ReadOptions,
+    /// Output folder (created when missing).
+    pub output: PathBuf,
+    pub engine: EngineChoice,
+    /// Route of the native engine.
+    pub method: Method,
+    /// The damped-dynamics protocol (paper and LAMMPS routes; its pressure, tolerances and skin
+    /// are also those of a minimisation's summary).
+    pub protocol: Protocols,
+    /// The minimiser's settings (minimize route).
+    pub minimize: MinimizeParams,
+    /// Native engine options (barostat, threads, blow-up threshold, tilt cap).
+    pub options: EngineOptions,
+    /// Replace the file's per-atom densities before a dynamics run.
+    pub masses: Option<Masses>,
+    /// Seconds between checkpoints of the native routes.
+    pub checkpoint_every: f64,
+    /// Continue from `output/checkpoint.bin` when it exists (its stored settings win).
+    pub resume: bool,
+    /// LAMMPS neighbor style (LAMMPS routes).
+    pub neighbor: NeighborStyle,
+    /// MPI ranks (LAMMPS routes).
+    pub ranks: usize,
+}
+
+impl JamRun {
+    /// The paper's protocol at pressure `p_a` in the native engine, one thread, from `input`
+    /// into `output`: the defaults of `powerjam jam`.
+    pub fn new(input: impl Into<PathBuf>, output: impl Into<PathBuf>, pressure: f64) -> Self {
+        JamRun {
+            input: input.into(),
+            read: ReadOptions::default(),
+            output: output.into(),
+            engine: EngineChoice::Rust,
+            method: Method::Paper,
+            protocol: Protocols::paper(pressure),
+            minimize: MinimizeParams::for_jam(&JamParams::paper(3, pressure)),
+            options: EngineOptions::default(),
+            masses: None,
+            checkpoint_every: 60.0,
+            resume: false,
+            neighbor: NeighborStyle::Multi,
+            ranks: 1,
+        }
+    }
+
+    fn checkpoint_path(&self) -> PathBuf {
+        self.output.join("checkpoint.bin")
+    }
+}
+
+/// What `summary.json` holds.
+#[derive(Debug, Serialize)]
+pub struct Summary {
+    pub engine: EngineChoice,
+    pub protocol: Method,
+    pub barostat: String,
+    pub dim: usize,
+    pub particles: usize,
+    pub halted: bool,
+    /// Steps of the dynamics, iterations of the minimiser.
+    pub steps: u64,
+    /// Packing fraction ρ of the final state.
+    pub rho: f64,
+    pub ke_per_particle: f64,
+    /// The stress components the halt tests (xx, yy, xy in 2d; xx, yy, zz, xy, xz, yz in 3d).
+    pub pressure: Vec<f64>,
+    pub wall_seconds: f64,
+    pub params: JamParams,
+    pub files: Vec<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub timing: Option<Timing>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub neighbor_builds: Option<u64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub resumed_from_step: Option<u64>,
+    /// Force evaluations (minimize).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub evaluations: Option<u64>,
+    /// Final max_i |F_i| / (p_a D_i^(d-1)) (minimize).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub residual: Option<f64>,
+    /// The minimiser's settings (minimize).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub minimize: Option<MinimizeParams>,
+    /// Where the minimiser's wall time went: forces, neighbor lists, L-BFGS vectors (minimize).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub minimize_timing: Option<MinimizeTiming>,
+    /// Iterations whose step a cap shortened, and rejected line-search trials (minimize).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub capped_steps: Option<u64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub backtracks: Option<u64>,
+}
+
+impl Summary {
+    /// A summary with the fields every route fills; the route-specific ones empty.
+    #[allow(clippy::too_many_arguments)]
+    fn base(
+        run: &JamRun,
+        method: Method,
+        barostat: String,
+        dim: usize,
+        particles: usize,
+        params: JamParams,
+        files: &[&str],
+    ) -> Summary {
+        Summary {
+            engine: run.engine,
+            protocol: method,
+            barostat,
+            dim,
+            particles,
+            halted: false,
+            steps: 0,
+            rho: f64::NAN,
+            ke_per_particle: f64::NAN,
+            pressure: Vec::new(),
+            wall_seconds: 0.0,
+            params,
+            files: files.iter().map(|s| s.to_string()).collect(),
+            timing: None,
+            neighbor_builds: None,
+            resumed_from_step: None,
+            evaluations: None,
+            residual: None,
+            minimize: None,
+            minimize_timing: None,
+            capped_steps: None,
+            backtracks: None,
+        }
+    }
+
+    /// One line for the terminal.
+    pub fn line(&self, output: &std::path::Path) -> String {
+        let what = match (self.halted, self.protocol) {
+            (true, _) => "jammed (halt criteria met)",
+            (false, Method::Paper) => "stopped at --max-steps",
+            (false, Method::Minimize) => "stopped at --max-evaluations",
+        };
+        let unit = match self.protocol {
+            Method::Paper => "steps",
+            Method::Minimize => "iterations",
+        };
+        format!(
+            "{what} after {} {unit}: ρ = {:.6}, KE/N = {:.3e}, P = [{}]; results in {}",
+            self.steps,
+            self.rho,
+            self.ke_per_particle,
+            self.pressure
+                .iter()
+                .map(|p| format!("{p:.4e}"))
+                .collect::<Vec<_>>()
+                .join(", "),
+            output.display()
+        )
+    }
+}
+
+/// Runs `job` to its end, writes the output folder and `summary.json`, and returns the summary.
+pub fn run(job: &JamRun) -> Result<Summary> {
+    std::fs::create_dir_all(&job.output).map_err(|e| Error::io(&job.output, e))?;
+    let summary = match (job.engine, job.method) {
+        (EngineChoice::Rust, Method::Paper) => native::run(job)?,
+        (EngineChoice::Rust, Method::Minimize) => minimize::run(job)?,
+        (_, Method::Minimize) => {
+            return Err(Error::Param(
+                "--protocol minimize runs in the native engine (--engine rust): LAMMPS has no \
+                 energy for gran/hooke and refuses damped-dynamics minimisers with box/relax"
+                    .into(),
+            ))
+        }
+        (EngineChoice::Lammps2021, Method::Paper) => {
+            lammps::run(job, crate::lammps::runner::Target::Lammps2021)?
+        }
+        (EngineChoice::Lammps2024, Method::Paper) => {
+            lammps::run(job, crate::lammps::runner::Target::Lammps2024)?
+        }
+    };
+    crate::output::write_json(&job.output.join("summary.json"), &summary)?;
+    Ok(summary)
+}
