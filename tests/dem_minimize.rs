@@ -140,3 +140,30 @@ fn hugely_overlapping_input_is_refused() {
         "{err}"
     );
 }
+
+#[test]
+fn minimize_in_lammps_and_crossed_resumes_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = generate(dir.path(), "2", "100", "0.3");
+    let out_dir = dir.path().join("jam").display().to_string();
+    // LAMMPS has no minimiser for this force law: refused before LAMMPS is looked for
+    let out = powerjam(&[
+        "jam", &data, "--protocol", "minimize", "--engine", "lammps-2021", "-o", &out_dir,
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--engine rust"), "{err}");
+    assert!(!dir.path().join("jam/summary.json").exists());
+    // a finished minimisation resumed as a paper run names the route that wrote it
+    let out = powerjam(&["jam", &data, "--protocol", "minimize", "-o", &out_dir]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let before = std::fs::read(dir.path().join("jam/final.data")).unwrap();
+    let out = powerjam(&["jam", &data, "--resume", "-o", &out_dir]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("resume it with --protocol minimize"), "{err}");
+    // and resumed as what it is, it is already at its end: nothing changes
+    let out = powerjam(&["jam", &data, "--protocol", "minimize", "--resume", "-o", &out_dir]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(std::fs::read(dir.path().join("jam/final.data")).unwrap(), before);
+}
