@@ -126,12 +126,7 @@ impl Chart {
     /// Writes the chart; the format follows the extension (`.png` or `.svg`).
     pub fn save(&self, path: &Path) -> Result<()> {
         register_fonts();
-        let ext = path
-            .extension()
-            .and_then(|e| e.to_str())
-            .map(|e| e.to_ascii_lowercase())
-            .unwrap_or_default();
-        match ext.as_str() {
+        match picture_format(path).as_str() {
             "svg" => {
                 let mut text = String::new();
                 {
@@ -392,6 +387,14 @@ pub fn palette(k: usize) -> RGBColor {
     ];
     let (r, g, b) = C[k % C.len()];
     RGBColor(r, g, b)
+}
+
+/// The picture format a file name asks for: its extension, lower case (empty when none).
+fn picture_format(path: &Path) -> String {
+    path.extension()
+        .and_then(|e| e.to_str())
+        .map(|e| e.to_ascii_lowercase())
+        .unwrap_or_default()
 }
 
 pub(crate) fn register_fonts() {

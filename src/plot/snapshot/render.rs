@@ -15,12 +15,7 @@ impl Snapshot {
     /// temporary file beside `path` and renamed into place.
     pub fn save(&self, path: &Path) -> Result<Drawn> {
         crate::plot::register_fonts();
-        let ext = path
-            .extension()
-            .and_then(|e| e.to_str())
-            .map(|e| e.to_ascii_lowercase())
-            .unwrap_or_default();
-        match ext.as_str() {
+        match crate::plot::picture_format(path).as_str() {
             "png" => self.save_png(path),
             "svg" => self.save_svg(path),
             other => Err(Error::Param(format!(
