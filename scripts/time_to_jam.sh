@@ -36,6 +36,12 @@ one() { # tag dim beta lambda nbig route
       --n-big "$nbig" --phi0 0.3 --seed 1 --masses $masses -o "$base-$masses.data" > /dev/null
   local out=$base-$route
   [ -f "$out/summary.json" ] || [ -f "$out.timeout" ] && return 0
+  # a λ-series point that the N series already ran (same system, same seed) is not run twice
+  local twin=$W/N-d$dim-b$beta-l$lambda-n$nbig-$route
+  if [ "$tag" = lambda ] && { [ -f "$twin/summary.json" ] || [ -f "$twin.timeout" ]; }; then
+    if [ -f "$twin.timeout" ]; then touch "$out.timeout"; else cp -r "$twin" "$out"; fi
+    return 0
+  fi
   local args=()
   case $route in
     minimize) args=(--protocol minimize) ;;

@@ -20,6 +20,7 @@ pub mod input;
 pub mod jam;
 pub mod plot;
 pub mod rattlers;
+pub mod reproduce;
 pub mod sq;
 pub mod validate;
 
@@ -58,6 +59,8 @@ pub enum Command {
     Plot(plot::Args),
     /// The whole pipeline on a built-in small scene (no LAMMPS needed).
     Demo(demo::Args),
+    /// The paper's Table 1: every system generated, jammed, analysed and fitted (resumable).
+    Reproduce(reproduce::Args),
     /// Benchmarks (speed and accuracy figures for docs/BENCHMARKS.md).
     Bench(bench::Args),
 }
@@ -77,6 +80,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Validate(a) => validate::run(a),
         Command::Plot(a) => plot::run(a),
         Command::Demo(a) => demo::run(a),
+        Command::Reproduce(a) => reproduce::run(a),
         Command::Bench(a) => bench::run(a),
     }
 }

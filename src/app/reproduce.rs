@@ -1,0 +1,546 @@
+//! `powerjam reproduce`: the paper's Table 1 from the toolkit alone.
+//!
+//! For each system — every (d, β, λ) row of Table 1 with `--full`, four reduced systems of both
+//! dimensions with `--quick` — it generates the dilute packing with the paper's particle-count
+//! rule (N = ⌈m·n_big/P_big⌉, [`crate::psd::PowerLaw::particle_count`]), jams it at p_a = 10⁻⁴
+//! by enthalpy minimisation ([`crate::jam`], `--protocol minimize`: the fast route), finds the
+//! contacts and rattlers, computes S(q) of all particles and of the non-rattlers, and fits d_f
+//! over the paper's window (1.5·2π/λ ≤ q ≤ 1: the fractal regime spans 2π/λ ≲ q < 1) and with
+//! the automatic window search. Then the S(q) sets of each dimension are drawn, the 3d curves
+//! are collapsed by q* = α q onto the steepest β, and `table1.csv` is written.
+//!
+//! `table1.csv` has the paper's columns; `d_f` is the window fit of all particles where the
+//! automatic search finds a fractal regime, and empty where it refuses (as the paper leaves
+//! 3d β = 3.3, λ = 32 empty: "the fractal range is insufficient"). The other fits, the refusal's
+//! reason and the paper's own values are in `systems.csv` and each system's `system.json`.
+//!
+//! Where the paper's N exceeds `--max-particles`, the system keeps its λ and gets fewer large
+//! particles (m = 1, n_big below the paper's), which `systems.csv` states; the cost is a smaller
+//! cell (L/λσ) and so a shorter homogeneous range below 2π/λ, not a narrower fractal window.
+//!
+//! Resumable: a system whose `system.json` exists is done and skipped; a jam that was stopped
+//! continues from its checkpoint. Each system's folder is complete the moment its
+//! `system.json` appears, so the results can be committed system by system.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::Context;
+use serde::{Deserialize, Serialize};
+
+use crate::app::fit::{fit_curve, FitReport};
+use crate::app::plot::WindowArgs;
+use crate::contacts::Analysis;
+use crate::fractal::Curve;
+use crate::jam::{JamRun, Method};
+use crate::lammps::particles::{read_particles, ReadOptions};
+use crate::psd::{default_n_big, PowerLaw};
+use crate::sq::{Binning, StructureFactor, Weights};
+
+/// Arguments of `powerjam reproduce`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Four reduced systems of both dimensions (minutes): checks the pipeline end to end.
+    #[arg(long, conflicts_with = "full")]
+    pub quick: bool,
+    /// Every row of Table 1 (hours to days: see --max-particles).
+    #[arg(long)]
+    pub full: bool,
+    /// Largest particle count of a system; larger Table 1 systems keep their λ with fewer
+    /// large particles (the default runs the three smallest rows at the paper's N).
+    #[arg(long, default_value_t = 660_000)]
+    pub max_particles: usize,
+    /// Threads of the minimiser (S(q) uses every core).
+    #[arg(long, default_value_t = 2)]
+    pub threads: usize,
+    /// Output folder.
+    #[arg(short, long, visible_alias = "out", default_value = "powerjam-reproduction")]
+    pub output: PathBuf,
+}
+
+/// One row of the paper's Table 1 and the representativity multiplier m that gives its N.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize)]
+pub struct PaperRow {
+    pub d: usize,
+    pub beta: f64,
+    pub lambda: f64,
+    pub multiplier: f64,
+    pub l_over_lambda_sigma: f64,
+    pub n: usize,
+    pub rho: f64,
+    pub rho_nr: f64,
+    pub phi_r: f64,
+    pub d_f: Option<f64>,
+    pub d_f_err: Option<f64>,
+}
+
+const fn row(
+    d: usize,
+    beta: f64,
+    lambda: f64,
+    multiplier: f64,
+    l: f64,
+    n: usize,
+    rho: f64,
+    rho_nr: f64,
+    phi_r: f64,
+    d_f: Option<(f64, f64)>,
+) -> PaperRow {
+    let (d_f, d_f_err) = match d_f {
+        Some((a, b)) => (Some(a), Some(b)),
+        None => (None, None),
+    };
+    PaperRow {
+        d,
+        beta,
+        lambda,
+        multiplier,
+        l_over_lambda_sigma: l,
+        n,
+        rho,
+        rho_nr,
+        phi_r,
+        d_f,
+        d_f_err,
+    }
+}
+
+/// Table 1 of the paper, in its order; m as tests/table1.rs checks it against N and L/λσ.
+pub const TABLE1: [PaperRow; 15] = [
+    row(2, 2.1, 300.0, 1.0, 29.8, 459_651, 0.932, 0.873, 0.824, Some((0.97, 0.01))),
+    row(2, 2.3, 200.0, 2.0, 46.9, 1_430_164, 0.943, 0.896, 0.620, Some((1.14, 0.01))),
+    row(2, 2.5, 200.0, 3.0, 63.9, 5_020_131, 0.950, 0.918, 0.420, Some((1.28, 0.01))),
+    row(2, 2.7, 100.0, 2.0, 62.7, 2_762_800, 0.934, 0.907, 0.239, Some((1.33, 0.01))),
+    row(2, 2.9, 100.0, 1.0, 54.0, 3_089_316, 0.925, 0.898, 0.179, Some((1.34, 0.01))),
+    row(3, 2.5, 200.0, 8.0, 8.8, 2_848_307, 0.763, 0.699, 0.995, Some((2.05, 0.05))),
+    row(3, 2.75, 150.0, 3.0, 6.7, 2_060_317, 0.772, 0.669, 0.996, Some((2.0, 0.02))),
+    row(3, 3.0, 150.0, 1.0, 4.9, 2_089_645, 0.812, 0.691, 0.997, Some((2.02, 0.01))),
+    row(3, 3.3, 100.0, 1.0, 5.4, 3_187_515, 0.857, 0.745, 0.977, Some((1.97, 0.01))),
+    row(3, 3.3, 50.0, 5.0, 9.2, 3_260_524, 0.832, 0.744, 0.862, Some((1.97, 0.01))),
+    row(3, 3.3, 50.0, 1.0, 5.4, 652_106, 0.839, 0.746, 0.911, Some((1.97, 0.01))),
+    row(3, 3.3, 32.0, 14.0, 12.9, 3_259_156, 0.814, 0.737, 0.772, None),
+    row(3, 3.3, 32.0, 1.0, 5.4, 232_797, 0.818, 0.738, 0.810, None),
+    row(3, 3.6, 50.0, 1.0, 6.1, 1_851_063, 0.839, 0.797, 0.527, Some((2.0, 0.01))),
+    row(3, 3.8, 50.0, 1.0, 6.8, 3_739_236, 0.822, 0.791, 0.338, Some((2.0, 0.01))),
+];
+
+/// A system to run: the size distribution and the particle-count rule's inputs.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct System {
+    pub d: usize,
+    pub beta: f64,
+    pub lambda: f64,
+    pub n_big: usize,
+    pub multiplier: f64,
+    pub n: usize,
+    /// The paper's row this system reproduces (None for the quick systems).
+    pub paper: Option<PaperRow>,
+}
+
+impl System {
+    /// `paper` at the paper's N, or with fewer large particles when that exceeds `max_n`.
+    fn from_paper(paper: &PaperRow, max_n: usize) -> anyhow::Result<System> {
+        let law = PowerLaw::new(paper.beta, paper.lambda)?;
+        let full = law.particle_count(default_n_big(paper.d), paper.multiplier)?;
+        if full <= max_n {
+            return Ok(System {
+                d: paper.d,
+                beta: paper.beta,
+                lambda: paper.lambda,
+                n_big: default_n_big(paper.d),
+                multiplier: paper.multiplier,
+                n: full,
+                paper: Some(*paper),
+            });
+        }
+        let mut s = System::reduced(paper.d, paper.beta, paper.lambda, max_n)?;
+        s.paper = Some(*paper);
+        Ok(s)
+    }
+
+    /// λ kept, m = 1 and as many large particles as `max_n` particles hold (at least one).
+    fn reduced(d: usize, beta: f64, lambda: f64, max_n: usize) -> anyhow::Result<System> {
+        let law = PowerLaw::new(beta, lambda)?;
+        let n_big = ((max_n as f64 * law.p_big()).floor() as usize).max(1);
+        Ok(System {
+            d,
+            beta,
+            lambda,
+            n_big,
+            multiplier: 1.0,
+            n: law.particle_count(n_big, 1.0)?,
+            paper: None,
+        })
+    }
+
+    fn name(&self) -> String {
+        format!("{}d-beta{}-lambda{}-n{}", self.d, self.beta, self.lambda, self.n)
+    }
+}
+
+/// The systems of `--quick`: reduced systems of both dimensions, a few thousand particles
+/// each, two exponents per dimension so that the collapse has a curve to move.
+pub fn quick_systems() -> anyhow::Result<Vec<System>> {
+    [(2, 2.5, 16.0, 2000), (2, 2.9, 16.0, 2000), (3, 3.3, 5.0, 1500), (3, 3.8, 5.0, 1500)]
+        .iter()
+        .map(|&(d, beta, lambda, n)| System::reduced(d, beta, lambda, n))
+        .collect()
+}
+
+/// One row of `table1.csv`, in the paper's columns.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[allow(non_snake_case)]
+pub struct TableRow {
+    pub d: usize,
+    pub beta: f64,
+    pub lambda: f64,
+    pub N: usize,
+    pub L_over_lambda_sigma: f64,
+    pub rho: f64,
+    pub rho_NR: f64,
+    pub phi_R: f64,
+    pub d_f: Option<f64>,
+    pub d_f_err: Option<f64>,
+    pub protocol: String,
+    pub wall_s: f64,
+}
+
+/// A fit's result or the reason there is none.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct FitOutcome {
+    pub d_f: Option<f64>,
+    pub d_f_err: Option<f64>,
+    pub q_min: Option<f64>,
+    pub q_max: Option<f64>,
+    pub refusal: Option<String>,
+}
+
+impl FitOutcome {
+    fn of(r: anyhow::Result<FitReport>) -> FitOutcome {
+        match r {
+            Ok(r) => FitOutcome {
+                d_f: Some(r.fit.d_f),
+                d_f_err: Some(r.fit.uncertainty),
+                q_min: Some(r.fit.q_min),
+                q_max: Some(r.fit.q_max),
+                refusal: None,
+            },
+            Err(e) => FitOutcome {
+                d_f: None,
+                d_f_err: None,
+                q_min: None,
+                q_max: None,
+                refusal: Some(format!("{e:#}")),
+            },
+        }
+    }
+}
+
+/// What a finished system leaves in `system.json`.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct SystemResult {
+    pub system: System,
+    pub row: TableRow,
+    pub halted: bool,
+    pub evaluations: u64,
+    pub residual: f64,
+    pub z_nr: f64,
+    pub fit_all: FitOutcome,
+    pub fit_nr: FitOutcome,
+    pub fit_auto: FitOutcome,
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    anyhow::ensure!(
+        args.quick || args.full,
+        "say --quick (four reduced systems, minutes) or --full (Table 1, hours to days)"
+    );
+    anyhow::ensure!(args.threads >= 1, "--threads must be at least 1");
+    anyhow::ensure!(
+        args.max_particles >= 100,
+        "--max-particles {}: a system needs at least 100 particles",
+        args.max_particles
+    );
+    let systems = if args.quick {
+        quick_systems()?
+    } else {
+        TABLE1
+            .iter()
+            .map(|r| System::from_paper(r, args.max_particles))
+            .collect::<anyhow::Result<_>>()?
+    };
+    std::fs::create_dir_all(&args.output)
+        .with_context(|| format!("cannot create {}", args.output.display()))?;
+    let mut results = Vec::new();
+    for (k, s) in systems.iter().enumerate() {
+        let dir = args.output.join(s.name());
+        let tag = format!(
+            "[{}/{}] {}d β = {} λ = {} N = {}",
+            k + 1,
+            systems.len(),
+            s.d,
+            s.beta,
+            s.lambda,
+            s.n
+        );
+        let done = dir.join("system.json");
+        let r = if done.is_file() {
+            eprintln!("{tag}: done earlier ({})", done.display());
+            let text = std::fs::read_to_string(&done)
+                .with_context(|| format!("cannot read {}", done.display()))?;
+            serde_json::from_str(&text).with_context(|| format!("{}", done.display()))?
+        } else {
+            let r = run_system(s, &dir, args.threads, &tag)
+                .with_context(|| format!("system {}", s.name()))?;
+            crate::output::write_json(&done, &r)?;
+            r
+        };
+        results.push(r);
+        // the table grows with every system, so a stopped run leaves the rows it finished
+        write_tables(&args.output, &results)?;
+    }
+    figures(&args.output, &results)?;
+    eprintln!("table in {}", args.output.join("table1.csv").display());
+    print!("{}", std::fs::read_to_string(args.output.join("table1.csv"))?);
+    Ok(())
+}
+
+fn run_system(s: &System, dir: &Path, threads: usize, tag: &str) -> anyhow::Result<SystemResult> {
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let t0 = Instant::now();
+    let initial = dir.join("initial.data");
+    if !initial.is_file() {
+        eprintln!("{tag}: generate");
+        crate::app::generate::generate(&crate::app::generate::Args {
+            dim: s.d as u8,
+            beta: s.beta,
+            lambda: s.lambda,
+            n_big: Some(s.n_big),
+            multiplier: s.multiplier,
+            n: None,
+            phi0: 0.3,
+            seed: 1,
+            rho: None,
+            masses: crate::packing::Masses::Paper,
+            output: initial.clone(),
+            json: false,
+        })?;
+    }
+    eprintln!("{tag}: jam (--protocol minimize)");
+    let mut job = JamRun::new(&initial, dir.join("jam"), 1e-4);
+    job.method = Method::Minimize;
+    job.options.threads = threads;
+    job.resume = true;
+    job.checkpoint_every = 60.0;
+    let jam = crate::jam::run(&job)?;
+    anyhow::ensure!(
+        jam.halted,
+        "the minimiser stopped at its evaluation budget without the halt (residual {:?}); \
+         see {}",
+        jam.residual,
+        dir.join("jam/thermo.csv").display()
+    );
+    eprintln!("{tag}: rattlers, S(q), fits");
+    let particles = read_particles(&dir.join("jam/final.data"), &ReadOptions::default())?;
+    let analysis = crate::with_packing!(&particles.packing, p => {
+        let a = Analysis::compute(p, 0.0, None, 10, false)?;
+        let cols = a.columns();
+        let cols: Vec<(&str, &[f64])> = cols.iter().map(|(n, v)| (*n, v.as_slice())).collect();
+        crate::lammps::dump::write_dump(&dir.join("rattlers.dump"), p, 0, &cols)?;
+        anyhow::Ok(a)
+    })?;
+    crate::output::write_json(&dir.join("rattlers.json"), &analysis.stats)?;
+    let sf = StructureFactor {
+        binning: Binning::Log { per_decade: 20.0 },
+        max_memory: Some(4 << 30),
+        ..StructureFactor::default()
+    };
+    let keep: Vec<bool> = analysis.rattlers.flags().iter().map(|&r| !r).collect();
+    let mut curves = Vec::new();
+    for which in ["all", "nr"] {
+        let res = crate::with_packing!(&particles.packing, p => if which == "nr" {
+            sf.compute(&p.subset(&keep), &Weights::Unit)
+        } else {
+            sf.compute(p, &Weights::Unit)
+        })?;
+        let path = dir.join(format!("sq_{which}.csv"));
+        res.write_csv(&path)?;
+        curves.push((path, Curve::from(&res)));
+    }
+    let window = WindowArgs {
+        lambda: Some(s.lambda),
+        ..WindowArgs::default()
+    };
+    let auto = WindowArgs {
+        auto: true,
+        lambda: Some(s.lambda),
+        ..WindowArgs::default()
+    };
+    let fit = |k: usize, w: &WindowArgs, name: &str| -> FitOutcome {
+        let (path, c) = &curves[k];
+        let r = fit_curve(c, path, w).map(|(r, _)| r);
+        if let Ok(r) = &r {
+            let _ = crate::output::write_json(&dir.join(format!("fit_{name}.json")), r);
+        }
+        FitOutcome::of(r)
+    };
+    let fit_all = fit(0, &window, "all");
+    let fit_nr = fit(1, &window, "nr");
+    let fit_auto = fit(0, &auto, "auto");
+    let stats = &analysis.stats;
+    let (d_f, d_f_err) = if fit_auto.d_f.is_some() {
+        (fit_all.d_f, fit_all.d_f_err)
+    } else {
+        (None, None)
+    };
+    let volume = crate::with_packing!(&particles.packing, p => p.cell.volume());
+    let row = TableRow {
+        d: s.d,
+        beta: s.beta,
+        lambda: s.lambda,
+        N: stats.n,
+        L_over_lambda_sigma: volume.powf(1.0 / s.d as f64) / s.lambda,
+        rho: stats.rho,
+        rho_NR: stats.rho_nr,
+        phi_R: stats.phi_r,
+        d_f,
+        d_f_err,
+        protocol: "minimize".into(),
+        wall_s: t0.elapsed().as_secs_f64(),
+    };
+    eprintln!(
+        "{tag}: ρ = {:.4}, ρ_NR = {:.4}, φ_R = {:.3}, d_f = {}",
+        row.rho,
+        row.rho_NR,
+        row.phi_R,
+        match (d_f, d_f_err) {
+            (Some(a), Some(b)) => format!("{a:.3} ± {b:.3}"),
+            _ => "— (no fractal regime found)".into(),
+        }
+    );
+    Ok(SystemResult {
+        system: s.clone(),
+        row,
+        halted: jam.halted,
+        evaluations: jam.evaluations.unwrap_or(0),
+        residual: jam.residual.unwrap_or(f64::NAN),
+        z_nr: stats.z_nr,
+        fit_all,
+        fit_nr,
+        fit_auto,
+    })
+}
+
+/// `systems.csv`: each system's size choice, fits and the paper's values beside ours.
+#[derive(Serialize)]
+struct SystemLine {
+    d: usize,
+    beta: f64,
+    lambda: f64,
+    n: usize,
+    n_big: usize,
+    multiplier: f64,
+    paper_n: Option<usize>,
+    halted: bool,
+    evaluations: u64,
+    residual: f64,
+    z_nr: f64,
+    d_f_all: Option<f64>,
+    d_f_all_err: Option<f64>,
+    d_f_nr: Option<f64>,
+    d_f_nr_err: Option<f64>,
+    d_f_auto: Option<f64>,
+    d_f_auto_err: Option<f64>,
+    auto_refusal: Option<String>,
+    paper_rho: Option<f64>,
+    paper_rho_nr: Option<f64>,
+    paper_phi_r: Option<f64>,
+    paper_d_f: Option<f64>,
+    paper_d_f_err: Option<f64>,
+}
+
+fn write_tables(out: &Path, results: &[SystemResult]) -> anyhow::Result<()> {
+    let rows: Vec<&TableRow> = results.iter().map(|r| &r.row).collect();
+    crate::output::write_csv(&out.join("table1.csv"), &rows)?;
+    let lines: Vec<SystemLine> = results
+        .iter()
+        .map(|r| {
+            let p = r.system.paper.as_ref();
+            SystemLine {
+                d: r.system.d,
+                beta: r.system.beta,
+                lambda: r.system.lambda,
+                n: r.row.N,
+                n_big: r.system.n_big,
+                multiplier: r.system.multiplier,
+                paper_n: p.map(|p| p.n),
+                halted: r.halted,
+                evaluations: r.evaluations,
+                residual: r.residual,
+                z_nr: r.z_nr,
+                d_f_all: r.fit_all.d_f,
+                d_f_all_err: r.fit_all.d_f_err,
+                d_f_nr: r.fit_nr.d_f,
+                d_f_nr_err: r.fit_nr.d_f_err,
+                d_f_auto: r.fit_auto.d_f,
+                d_f_auto_err: r.fit_auto.d_f_err,
+                auto_refusal: r.fit_auto.refusal.clone(),
+                paper_rho: p.map(|p| p.rho),
+                paper_rho_nr: p.map(|p| p.rho_nr),
+                paper_phi_r: p.map(|p| p.phi_r),
+                paper_d_f: p.and_then(|p| p.d_f),
+                paper_d_f_err: p.and_then(|p| p.d_f_err),
+            }
+        })
+        .collect();
+    crate::output::write_csv(&out.join("systems.csv"), &lines)?;
+    Ok(())
+}
+
+/// The S(q) set of each dimension (with and without rattlers) and the collapse of the 3d
+/// non-rattler curves onto the steepest β (the paper's reference, α = 1 for β = 3.8).
+fn figures(out: &Path, results: &[SystemResult]) -> anyhow::Result<()> {
+    for d in [2, 3] {
+        let mine: Vec<&SystemResult> = results.iter().filter(|r| r.system.d == d).collect();
+        if mine.is_empty() {
+            continue;
+        }
+        for which in ["all", "nr"] {
+            let mut curves = Vec::new();
+            for r in &mine {
+                let path = out.join(r.system.name()).join(format!("sq_{which}.csv"));
+                let label = format!("β = {}, λ = {}, N = {}", r.system.beta, r.system.lambda, r.row.N);
+                curves.push(Curve::read_csv(&path)?.with_label(label));
+            }
+            let what = if which == "all" { "all particles" } else { "non-rattlers" };
+            let fits = vec![None; curves.len()];
+            crate::plot::tables::sq_chart(&format!("S(q), {d}d, {what}"), &curves, &fits)
+                .save(&out.join(format!("sq_{d}d_{which}.png")))?;
+        }
+    }
+    let mut three: Vec<&SystemResult> = results.iter().filter(|r| r.system.d == 3).collect();
+    if three.len() >= 2 {
+        three.sort_by(|a, b| b.system.beta.total_cmp(&a.system.beta));
+        let files: Vec<PathBuf> = three
+            .iter()
+            .map(|r| out.join(r.system.name()).join("sq_nr.csv"))
+            .collect();
+        let label = three
+            .iter()
+            .map(|r| format!("β = {}, λ = {}", r.system.beta, r.system.lambda))
+            .collect();
+        crate::app::collapse::run(crate::app::collapse::Args {
+            files,
+            reference: None,
+            label,
+            alpha_min: 0.1,
+            alpha_max: 10.0,
+            qstar_min: None,
+            qstar_max: None,
+            output: Some(out.join("collapse_3d.png")),
+            csv: Some(out.join("collapse_3d.csv")),
+            json: false,
+        })?;
+    }
+    Ok(())
+}

@@ -1,0 +1,93 @@
+//! `powerjam reproduce --quick`: the Table 1 pipeline end to end on four reduced systems, its
+//! table in the paper's columns, and its resumption.
+
+use std::path::Path;
+use std::process::Command;
+
+fn powerjam(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_powerjam"))
+        .args(args)
+        .env("POWERJAM_NO_PROGRESS", "1")
+        .output()
+        .expect("run powerjam")
+}
+
+fn table(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
+    let mut r = csv::Reader::from_path(path).unwrap();
+    let head = r.headers().unwrap().iter().map(String::from).collect();
+    let rows = r
+        .records()
+        .map(|x| x.unwrap().iter().map(String::from).collect())
+        .collect();
+    (head, rows)
+}
+
+/// The folder of a table row's system (numbers as Rust prints them: 16, not 16.0).
+fn folder(r: &[String]) -> String {
+    let f = |k: usize| r[k].parse::<f64>().unwrap();
+    format!("{}d-beta{}-lambda{}-n{}", r[0], f(1), f(2), r[3])
+}
+
+#[test]
+fn quick_reproduction_writes_the_paper_columns_and_resumes() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("rep");
+    let o = out.display().to_string();
+    let run = powerjam(&["reproduce", "--quick", "--out", &o]);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let (head, rows) = table(&out.join("table1.csv"));
+    assert_eq!(
+        head,
+        "d,beta,lambda,N,L_over_lambda_sigma,rho,rho_NR,phi_R,d_f,d_f_err,protocol,wall_s"
+            .split(',')
+            .collect::<Vec<_>>()
+    );
+    assert!(rows.len() >= 4);
+    let dims: Vec<&str> = rows.iter().map(|r| r[0].as_str()).collect();
+    assert!(dims.contains(&"2") && dims.contains(&"3"), "{dims:?}");
+    for r in &rows {
+        let f = |k: usize| r[k].parse::<f64>().unwrap();
+        let (d, lambda, n, l) = (f(0), f(2), f(3), f(4));
+        let (rho, rho_nr, phi_r) = (f(5), f(6), f(7));
+        // jammed frictionless disks and spheres of broad size ranges
+        let band = if d == 2.0 { 0.82..0.93 } else { 0.63..0.74 };
+        assert!(band.contains(&rho), "{r:?}");
+        assert!(rho_nr < rho && rho_nr > rho - 0.1, "{r:?}");
+        assert!((0.0..0.6).contains(&phi_r), "{r:?}");
+        // L/λσ is the final cell's: its volume holds the particles' volume at ρ
+        let data = out.join(folder(r)).join("jam/final.data");
+        let p = powerjam::lammps::particles::read_particles(&data, &Default::default()).unwrap();
+        let vol = powerjam::with_packing!(&p.packing, q => q.cell.volume());
+        assert!((vol.powf(1.0 / d) / lambda - l).abs() < 1e-9 * l, "{r:?}");
+        assert_eq!(powerjam::with_packing!(&p.packing, q => q.len()) as f64, n);
+        // no quick system has a fractal window: d_f is left empty, as the paper leaves it
+        assert!(r[8].is_empty() && r[9].is_empty(), "{r:?}");
+        assert_eq!(r[10], "minimize");
+    }
+    let (shead, srows) = table(&out.join("systems.csv"));
+    let refusal = shead.iter().position(|h| h == "auto_refusal").unwrap();
+    for s in &srows {
+        assert!(s[refusal].contains("no fractal regime"), "{s:?}");
+    }
+    for f in ["sq_2d_all.png", "sq_3d_nr.png", "collapse_3d.png", "collapse_3d.csv"] {
+        assert!(out.join(f).is_file(), "{f}");
+    }
+
+    // a finished system is skipped; one whose analysis was lost is redone from its jam, which
+    // resumes at its end: the same numbers
+    let last = out.join(folder(&rows[3]));
+    std::fs::remove_file(last.join("system.json")).unwrap();
+    let again = powerjam(&["reproduce", "--quick", "--out", &o]);
+    assert!(again.status.success(), "{}", String::from_utf8_lossy(&again.stderr));
+    let err = String::from_utf8_lossy(&again.stderr);
+    assert_eq!(err.matches("done earlier").count(), 3, "{err}");
+    let (_, rows2) = table(&out.join("table1.csv"));
+    for (a, b) in rows.iter().zip(&rows2) {
+        assert_eq!(a[..11], b[..11]);
+    }
+
+    // a mode must be chosen
+    let none = powerjam(&["reproduce", "--out", &o]);
+    assert!(!none.status.success());
+    assert!(String::from_utf8_lossy(&none.stderr).contains("--quick"));
+}
