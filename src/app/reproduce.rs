@@ -74,6 +74,7 @@ pub struct PaperRow {
     pub d_f_err: Option<f64>,
 }
 
+#[allow(clippy::too_many_arguments)] // one argument per column of the table
 const fn row(
     d: usize,
     beta: f64,
