@@ -9,8 +9,8 @@
 # Usage: scripts/fast_jam_proof.sh DIM [K] [WORKDIR]
 #   DIM 3: β = 3.3, λ = 10, one particle above 0.95λ (N ≈ 1,600), Δt = 0.02 (the paper's);
 #   DIM 2: β = 2.5, λ = 32, one particle above 0.95λ (N ≈ 2,300), Δt = 0.2 (ten times the
-#          paper's, as the demo: at Δt = 0.02 the paper's protocol had not halted after 2·10⁶
-#          steps on this system).
+#          paper's, as the demo); DT=0.02 runs the paper's own step (about 3.7·10⁶ steps,
+#          4 minutes a seed) into folders of its own (…/2-dt0.02).
 # Resumable: a run whose summary.json exists is skipped, so the script can be stopped and
 # started again (also on another machine, with WORKDIR copied). Each run's summary is copied to
 # docs/results/fast_jam/DIM/ so that finished runs can be committed as they land.
@@ -21,15 +21,17 @@ if [ -z "${POWERJAM_BIN:-}" ]; then cargo build --release --quiet; fi
 P=${POWERJAM_BIN:-$PWD/target/release/powerjam}
 DIM=${1:?usage: scripts/fast_jam_proof.sh DIM [K] [WORKDIR]}
 K=${2:-8}
-W=${3:-target/fast_jam_proof/$DIM}
-R=docs/results/fast_jam/$DIM
-mkdir -p "$W" "$R"
-export POWERJAM_NO_PROGRESS=1
 case $DIM in
-  3) GEN="--dim 3 --beta 3.3 --lambda 10 --n-big 1 --phi0 0.3"; DT=0.02 ;;
-  2) GEN="--dim 2 --beta 2.5 --lambda 32 --n-big 1 --phi0 0.3"; DT=0.2 ;;
+  3) GEN="--dim 3 --beta 3.3 --lambda 10 --n-big 1 --phi0 0.3"; DT=${DT:-0.02} ;;
+  2) GEN="--dim 2 --beta 2.5 --lambda 32 --n-big 1 --phi0 0.3"; DT=${DT:-0.2} ;;
   *) echo "DIM must be 2 or 3" >&2; exit 2 ;;
 esac
+# a time step other than the default gets folders of its own
+TAG=$DIM; [ "$DT" = "$( [ "$DIM" = 3 ] && echo 0.02 || echo 0.2 )" ] || TAG=$DIM-dt$DT
+W=${3:-target/fast_jam_proof/$TAG}
+R=docs/results/fast_jam/$TAG
+mkdir -p "$W" "$R"
+export POWERJAM_NO_PROGRESS=1
 run() { # route seed args...
   local route=$1 seed=$2; shift 2
   local out=$W/$route-$seed
