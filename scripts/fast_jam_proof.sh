@@ -6,6 +6,7 @@
 #   routes: paper    — the paper's protocol (damped dynamics under the barostat, its masses)
 #           masses   — the same dynamics with surface masses (generate --masses surface)
 #           minimize — enthalpy minimisation (jam --protocol minimize)
+#           lammps   — the paper's protocol in Debian LAMMPS, on the first LAMMPS_SEEDS seeds
 # Usage: scripts/fast_jam_proof.sh DIM [K] [WORKDIR]
 #   DIM 3: β = 3.3, λ = 10, one particle above 0.95λ (N ≈ 1,600), Δt = 0.02 (the paper's);
 #   DIM 2: β = 2.5, λ = 32, one particle above 0.95λ (N ≈ 2,300), Δt = 0.2 (ten times the
@@ -54,8 +55,12 @@ for seed in $(seq 1 "$K"); do
   run minimize "$seed" "$W/gen-paper-$seed.data" --protocol minimize
   run masses "$seed" "$W/gen-surface-$seed.data" --dt $DT --max-steps 20000000
   run paper "$seed" "$W/gen-paper-$seed.data" --dt $DT --max-steps 20000000
+  # the paper's protocol in Debian LAMMPS on the first LAMMPS_SEEDS seeds (default 3)
+  if [ "$seed" -le "${LAMMPS_SEEDS:-3}" ]; then
+    run lammps "$seed" "$W/gen-paper-$seed.data" --engine lammps-2021 --dt $DT --max-steps 20000000
+  fi
 done
-for route in masses minimize; do
+for route in masses minimize lammps; do
   if compgen -G "$W/paper-*/final.data" > /dev/null && compgen -G "$W/$route-*/final.data" > /dev/null; then
     "$P" validate --compare "$W/paper-*/final.data" "$W/$route-*/final.data" \
       -o "$W/compare-$route" --json > "$R/compare-$route.json" || true

@@ -133,4 +133,14 @@ fn poisson_points_and_small_lambda_packings_are_refused() {
         let e = refused(&["fit", s(&f), "--lambda", lambda]);
         assert!(e.contains("which is empty"), "{file}: {e}");
     }
+
+    // the paper's own refusal: 3d β = 3.3, λ = 32 ("the fractal range is insufficient"), on a
+    // packing jammed by `jam --protocol minimize` (generate --dim 3 --beta 3.3 --lambda 32
+    // --n-big 1 --phi0 0.3 --seed 1: 23,123 spheres, ρ = 0.8233, φ_R = 0.873)
+    let f = data.join("sq_jammed_3d_beta3.3_lambda32.csv");
+    let e = refused(&["fit", s(&f), "--auto", "--lambda", "32"]);
+    assert!(
+        e.contains("no fractal regime") && e.contains("a larger λ widens it"),
+        "{e}"
+    );
 }
