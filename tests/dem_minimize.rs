@@ -167,3 +167,35 @@ fn minimize_in_lammps_and_crossed_resumes_are_refused() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     assert_eq!(std::fs::read(dir.path().join("jam/final.data")).unwrap(), before);
 }
+
+#[test]
+fn a_held_cell_that_cannot_reach_the_target_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    // dilute disks in a held cell balance at P = 0: no move reaches p_a
+    let data = generate(dir.path(), "2", "100", "0.3");
+    let out_dir = dir.path().join("jam").display().to_string();
+    let out = powerjam(&[
+        "jam", &data, "--protocol", "minimize", "--barostat", "none", "-o", &out_dir,
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("cannot reach the target") && err.contains("drop --barostat none"),
+        "{err}"
+    );
+    assert!(!dir.path().join("jam/final.data").exists());
+    // the jammed state of a free cell, held, is already at the target: accepted as it is
+    let free = powerjam(&["jam", &data, "--protocol", "minimize", "-o", &out_dir]);
+    assert!(free.status.success(), "{}", String::from_utf8_lossy(&free.stderr));
+    let jammed = dir.path().join("jam/final.data").display().to_string();
+    let held_dir = dir.path().join("held").display().to_string();
+    let held = powerjam(&[
+        "jam", &jammed, "--protocol", "minimize", "--barostat", "none", "-o", &held_dir,
+    ]);
+    assert!(held.status.success(), "{}", String::from_utf8_lossy(&held.stderr));
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("held/summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(s["halted"], true);
+    assert_eq!(s["steps"], 0, "{s}");
+}

@@ -601,13 +601,33 @@ impl<const D: usize> Minimizer<D> {
         self.st.params.cell_free
     }
 
-    /// The halt test: forces balanced and, when the cell is free, every stress at its target.
+    /// The halt test: forces balanced and every stress at its target.
     fn converged(&self) -> bool {
+        self.pressure_ok() && self.residual() < self.st.params.tol_f
+    }
+
+    fn pressure_ok(&self) -> bool {
         let v = self.eval.volume;
         let pressure = self.eval.sums.virial.map(|w| w / v);
-        (!self.st.params.cell_free
-            || halt::pressure_ok::<D>(&pressure, self.st.params.pressure, self.st.params.tol_p))
-            && self.residual() < self.st.params.tol_f
+        halt::pressure_ok::<D>(&pressure, self.st.params.pressure, self.st.params.tol_p)
+    }
+
+    /// A held cell in force balance off the target pressure is a dead end: no move of the
+    /// particles changes it (a dilute state balances at P = 0), so it is refused with the way
+    /// out instead of being reported as jammed.
+    fn refuse_held_cell_off_target(&self) -> Result<()> {
+        if self.cell_active() || self.residual() >= self.st.params.tol_f || self.pressure_ok() {
+            return Ok(());
+        }
+        let row = self.row();
+        Err(Error::Param(format!(
+            "the cell is held (--barostat none) and its force-balanced state has P = {:.4e}              (xx) against the target p_a = {:e} (error {:.3e} > --tol-p {}) after {}              evaluations: a held cell cannot reach the target; drop --barostat none so that the              cell relaxes to p_a, or start from a state at the target's density",
+            row.pressure[0],
+            self.st.params.pressure,
+            halt::pressure_error::<D>(&row.pressure, self.st.params.pressure),
+            self.st.params.tol_p,
+            self.st.evaluations
+        )))
     }
 
     /// The largest step length along `d` that respects the caps on particle moves and strain.
@@ -729,6 +749,7 @@ impl<const D: usize> Minimizer<D> {
             self.st.thermo.push(row);
         }
         self.st.halted = self.st.halted || self.converged();
+        self.refuse_held_cell_off_target()?;
         while !self.st.halted && self.st.evaluations < self.st.params.max_evaluations {
             let ok = self.iterate()?;
             self.st.iterations += 1;
@@ -738,6 +759,7 @@ impl<const D: usize> Minimizer<D> {
                 self.st.stalls += 1;
             }
             self.st.halted = self.converged();
+            self.refuse_held_cell_off_target()?;
             if !self.st.halted && self.st.stalls >= MAX_STALLS {
                 let row = self.row();
                 return Err(Error::Unstable(format!(

@@ -94,7 +94,8 @@ pub struct MinimizeParams {
     /// Refuse inputs with an overlap beyond this fraction of the smaller diameter.
     pub overlap_fraction: f64,
     /// The cell is a degree of freedom (enthalpy at `p_a`); false minimises the energy `U` in
-    /// the fixed input cell (the halt then tests the force balance only).
+    /// the fixed input cell, whose force-balanced state must then hold the target stresses
+    /// (else the run is refused: a held cell cannot move its pressure).
     pub cell_free: bool,
 }
 
