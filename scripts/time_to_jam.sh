@@ -26,7 +26,7 @@ NBIG3=${NBIG3-1 3 10 30 100}
 LAMBDAS=${LAMBDAS-8 16 32 64 128}
 BUDGET=${BUDGET:-3600}
 mkdir -p "$W" docs/results docs/figures
-export POWERJAM_NO_PROGRESS=1
+export POWERJAM_NO_PROGRESS=1 BUDGET
 
 one() { # tag dim beta lambda nbig route
   local tag=$1 dim=$2 beta=$3 lambda=$4 nbig=$5 route=$6
@@ -94,6 +94,7 @@ with open('docs/results/time_to_jam.csv', 'w', newline='') as f:
                                       'halted', 'work', 'wall_s', 'rho'])
     c.writeheader(); c.writerows(rows)
 routes = ['minimize', 'masses', 'paper', 'lammps']
+budget = float(os.environ.get('BUDGET', '3600'))
 for name, sel, key in [('N2', lambda r: r['series'] == 'N' and r['dim'] == '2', 'n'),
                        ('N3', lambda r: r['series'] == 'N' and r['dim'] == '3', 'n'),
                        ('lambda', lambda r: r['series'] == 'lambda', 'lam')]:
@@ -102,17 +103,29 @@ for name, sel, key in [('N2', lambda r: r['series'] == 'N' and r['dim'] == '2', 
         if r['n'] is None:
             continue
         x = float(r[key]) if key == 'lam' else int(r['n'])
-        pts.setdefault(x, {})[r['route']] = r['wall_s'] if r['halted'] else None
+        # a run that did not halt within the budget is drawn at the budget, as its own series:
+        # its time to jam is longer than that
+        pts.setdefault(x, {})[r['route']] = (r['wall_s'], True) if r['halted'] else (budget, False)
     if not pts:
         continue
+    stopped = [r for r in routes if any(p.get(r, (0, True))[1] is False for p in pts.values())]
     with open(os.path.join(w, f'{name}.csv'), 'w', newline='') as f:
         c = csv.writer(f)
-        c.writerow([key] + [f'{r}_wall_s' for r in routes])
+        c.writerow([key] + [f'{r}' for r in routes] + [f'{r} (no halt within {budget:g} s)' for r in stopped])
         for x in sorted(pts):
-            c.writerow([x] + [pts[x].get(r) if pts[x].get(r) is not None else 'nan' for r in routes])
+            p = pts[x]
+            halted = [p[r][0] if r in p and p[r][1] else 'nan' for r in routes]
+            late = [p[r][0] if r in p and not p[r][1] else 'nan' for r in stopped]
+            c.writerow([x] + halted + late)
 PY
 for name in N2 N3 lambda; do
-  x=n; [ $name = lambda ] && x=lam
+  case $name in
+    N2) x=n; t="time to jam against N: 2d, β = 2.5, λ = 32 (one thread)" ;;
+    N3) x=n; t="time to jam against N: 3d, β = 3.3, λ = 10 (one thread)" ;;
+    lambda) x=lam; t="time to jam against λ: 2d, β = 2.5, one disk above 0.95λ (one thread)" ;;
+  esac
   [ -f "$W/$name.csv" ] && "$P" plot series "$W/$name.csv" --x $x --log-x --log-y --together \
-      -o docs/figures/time_to_jam_$name.png
+      --title "$t" --y-label "wall time to the halt (s)" -o docs/figures/time_to_jam_$name.png
 done
+cp "$W"/N2.csv "$W"/N3.csv "$W"/lambda.csv docs/results/ 2>/dev/null || true
+for f in N2 N3 lambda; do [ -f docs/results/$f.csv ] && mv docs/results/$f.csv docs/results/time_to_jam_$f.csv; done

@@ -192,6 +192,12 @@ pub struct SeriesArgs {
     /// there are several).
     #[arg(long)]
     pub together: bool,
+    /// Chart title (default: the table's file name).
+    #[arg(long)]
+    pub title: Option<String>,
+    /// y-axis label (with several columns together; one column names its own axis).
+    #[arg(long)]
+    pub y_label: Option<String>,
     /// Output chart (.png or .svg).
     #[arg(short, long)]
     pub output: PathBuf,
@@ -446,15 +452,21 @@ pub fn run_series(args: SeriesArgs) -> anyhow::Result<()> {
     let col = |k: usize| (names[k].as_str(), cols[k].as_deref().unwrap_or_default());
     if args.together || ys.len() == 1 {
         let columns: Vec<(&str, &[f64])> = ys.iter().map(|&k| col(k)).collect();
-        series_chart(
+        let mut chart = series_chart(
             &args.file.display().to_string(),
             &names[xi],
             &x,
             &columns,
             (args.log_x, args.log_y),
             0,
-        )
-        .save(&args.output)?;
+        );
+        if let Some(t) = &args.title {
+            chart.title = t.clone();
+        }
+        if let Some(l) = &args.y_label {
+            chart.y_label = l.clone();
+        }
+        chart.save(&args.output)?;
         println!("wrote {}", args.output.display());
     } else {
         let stem = args

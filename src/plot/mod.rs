@@ -347,7 +347,15 @@ fn pad(lo: f64, hi: f64, log: bool) -> (f64, f64) {
     if log {
         let (a, b) = (lo.ln(), hi.ln());
         let m = ((b - a) * 0.05).max(0.05);
-        ((a - m).exp(), (b + m).exp())
+        let (lo, hi) = ((a - m).exp(), (b + m).exp());
+        // plotters labels a log axis at the powers of ten it holds and their multiples: a
+        // range with no power of ten inside (2,251 … 6,753 particles) would carry no label, so
+        // it is widened to the decade around it
+        let (k0, k1) = (lo.log10().ceil(), hi.log10().floor());
+        if k0 > k1 && lo > 0.0 && hi.is_finite() {
+            return (10f64.powi(k1 as i32), 10f64.powi(k0 as i32));
+        }
+        (lo, hi)
     } else {
         let m = ((hi - lo) * 0.05).max(1e-12 * hi.abs().max(1.0));
         (lo - m, hi + m)
@@ -425,6 +433,15 @@ pub(crate) fn plot_error(path: &Path, e: impl std::fmt::Display) -> Error {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_log_range_within_one_decade_is_widened_to_it() {
+        let (a, b) = pad(2251.0, 6753.0, true);
+        assert_eq!((a, b), (1000.0, 10_000.0));
+        // a range that holds a power of ten keeps its 5 % margins
+        let (a, b) = pad(6.0, 220.0, true);
+        assert!(a > 4.9 && a < 6.0 && b > 220.0 && b < 270.0, "{a} {b}");
+    }
 
     #[test]
     fn tick_labels_keep_the_digits_that_tell_ticks_apart() {

@@ -249,6 +249,8 @@ pub(super) fn series_steps(dir: &Path) -> Vec<(SeriesArgs, Vec<String>)> {
             log_y,
             log_x: false,
             together,
+            title: None,
+            y_label: None,
             output,
         };
         (args, words)
