@@ -148,7 +148,14 @@ fn minimize_in_lammps_and_crossed_resumes_are_refused() {
     let out_dir = dir.path().join("jam").display().to_string();
     // LAMMPS has no minimiser for this force law: refused before LAMMPS is looked for
     let out = powerjam(&[
-        "jam", &data, "--protocol", "minimize", "--engine", "lammps-2021", "-o", &out_dir,
+        "jam",
+        &data,
+        "--protocol",
+        "minimize",
+        "--engine",
+        "lammps-2021",
+        "-o",
+        &out_dir,
     ]);
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
@@ -156,16 +163,35 @@ fn minimize_in_lammps_and_crossed_resumes_are_refused() {
     assert!(!dir.path().join("jam/summary.json").exists());
     // a finished minimisation resumed as a paper run names the route that wrote it
     let out = powerjam(&["jam", &data, "--protocol", "minimize", "-o", &out_dir]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let before = std::fs::read(dir.path().join("jam/final.data")).unwrap();
     let out = powerjam(&["jam", &data, "--resume", "-o", &out_dir]);
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("resume it with --protocol minimize"), "{err}");
     // and resumed as what it is, it is already at its end: nothing changes
-    let out = powerjam(&["jam", &data, "--protocol", "minimize", "--resume", "-o", &out_dir]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    assert_eq!(std::fs::read(dir.path().join("jam/final.data")).unwrap(), before);
+    let out = powerjam(&[
+        "jam",
+        &data,
+        "--protocol",
+        "minimize",
+        "--resume",
+        "-o",
+        &out_dir,
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(
+        std::fs::read(dir.path().join("jam/final.data")).unwrap(),
+        before
+    );
 }
 
 #[test]
@@ -175,7 +201,14 @@ fn a_held_cell_that_cannot_reach_the_target_is_refused() {
     let data = generate(dir.path(), "2", "100", "0.3");
     let out_dir = dir.path().join("jam").display().to_string();
     let out = powerjam(&[
-        "jam", &data, "--protocol", "minimize", "--barostat", "none", "-o", &out_dir,
+        "jam",
+        &data,
+        "--protocol",
+        "minimize",
+        "--barostat",
+        "none",
+        "-o",
+        &out_dir,
     ]);
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
@@ -186,16 +219,32 @@ fn a_held_cell_that_cannot_reach_the_target_is_refused() {
     assert!(!dir.path().join("jam/final.data").exists());
     // the jammed state of a free cell, held, is already at the target: accepted as it is
     let free = powerjam(&["jam", &data, "--protocol", "minimize", "-o", &out_dir]);
-    assert!(free.status.success(), "{}", String::from_utf8_lossy(&free.stderr));
+    assert!(
+        free.status.success(),
+        "{}",
+        String::from_utf8_lossy(&free.stderr)
+    );
     let jammed = dir.path().join("jam/final.data").display().to_string();
     let held_dir = dir.path().join("held").display().to_string();
     let held = powerjam(&[
-        "jam", &jammed, "--protocol", "minimize", "--barostat", "none", "-o", &held_dir,
+        "jam",
+        &jammed,
+        "--protocol",
+        "minimize",
+        "--barostat",
+        "none",
+        "-o",
+        &held_dir,
     ]);
-    assert!(held.status.success(), "{}", String::from_utf8_lossy(&held.stderr));
-    let s: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.path().join("held/summary.json")).unwrap())
-            .unwrap();
+    assert!(
+        held.status.success(),
+        "{}",
+        String::from_utf8_lossy(&held.stderr)
+    );
+    let s: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("held/summary.json")).unwrap(),
+    )
+    .unwrap();
     assert_eq!(s["halted"], true);
     assert_eq!(s["steps"], 0, "{s}");
 }

@@ -34,7 +34,11 @@ fn quick_reproduction_writes_the_paper_columns_and_resumes() {
     let out = dir.path().join("rep");
     let o = out.display().to_string();
     let run = powerjam(&["reproduce", "--quick", "--out", &o]);
-    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
     let (head, rows) = table(&out.join("table1.csv"));
     assert_eq!(
         head,
@@ -69,7 +73,12 @@ fn quick_reproduction_writes_the_paper_columns_and_resumes() {
     for s in &srows {
         assert!(s[refusal].contains("no fractal regime"), "{s:?}");
     }
-    for f in ["sq_2d_all.png", "sq_3d_nr.png", "collapse_3d.png", "collapse_3d.csv"] {
+    for f in [
+        "sq_2d_all.png",
+        "sq_3d_nr.png",
+        "collapse_3d.png",
+        "collapse_3d.csv",
+    ] {
         assert!(out.join(f).is_file(), "{f}");
     }
 
@@ -78,7 +87,11 @@ fn quick_reproduction_writes_the_paper_columns_and_resumes() {
     let last = out.join(folder(&rows[3]));
     std::fs::remove_file(last.join("system.json")).unwrap();
     let again = powerjam(&["reproduce", "--quick", "--out", &o]);
-    assert!(again.status.success(), "{}", String::from_utf8_lossy(&again.stderr));
+    assert!(
+        again.status.success(),
+        "{}",
+        String::from_utf8_lossy(&again.stderr)
+    );
     let err = String::from_utf8_lossy(&again.stderr);
     assert_eq!(err.matches("done earlier").count(), 3, "{err}");
     let (_, rows2) = table(&out.join("table1.csv"));

@@ -54,7 +54,12 @@ pub struct Args {
     #[arg(long, default_value_t = 2)]
     pub threads: usize,
     /// Output folder.
-    #[arg(short, long, visible_alias = "out", default_value = "powerjam-reproduction")]
+    #[arg(
+        short,
+        long,
+        visible_alias = "out",
+        default_value = "powerjam-reproduction"
+    )]
     pub output: PathBuf,
 }
 
@@ -108,21 +113,166 @@ const fn row(
 
 /// Table 1 of the paper, in its order; m as tests/table1.rs checks it against N and L/λσ.
 pub const TABLE1: [PaperRow; 15] = [
-    row(2, 2.1, 300.0, 1.0, 29.8, 459_651, 0.932, 0.873, 0.824, Some((0.97, 0.01))),
-    row(2, 2.3, 200.0, 2.0, 46.9, 1_430_164, 0.943, 0.896, 0.620, Some((1.14, 0.01))),
-    row(2, 2.5, 200.0, 3.0, 63.9, 5_020_131, 0.950, 0.918, 0.420, Some((1.28, 0.01))),
-    row(2, 2.7, 100.0, 2.0, 62.7, 2_762_800, 0.934, 0.907, 0.239, Some((1.33, 0.01))),
-    row(2, 2.9, 100.0, 1.0, 54.0, 3_089_316, 0.925, 0.898, 0.179, Some((1.34, 0.01))),
-    row(3, 2.5, 200.0, 8.0, 8.8, 2_848_307, 0.763, 0.699, 0.995, Some((2.05, 0.05))),
-    row(3, 2.75, 150.0, 3.0, 6.7, 2_060_317, 0.772, 0.669, 0.996, Some((2.0, 0.02))),
-    row(3, 3.0, 150.0, 1.0, 4.9, 2_089_645, 0.812, 0.691, 0.997, Some((2.02, 0.01))),
-    row(3, 3.3, 100.0, 1.0, 5.4, 3_187_515, 0.857, 0.745, 0.977, Some((1.97, 0.01))),
-    row(3, 3.3, 50.0, 5.0, 9.2, 3_260_524, 0.832, 0.744, 0.862, Some((1.97, 0.01))),
-    row(3, 3.3, 50.0, 1.0, 5.4, 652_106, 0.839, 0.746, 0.911, Some((1.97, 0.01))),
-    row(3, 3.3, 32.0, 14.0, 12.9, 3_259_156, 0.814, 0.737, 0.772, None),
+    row(
+        2,
+        2.1,
+        300.0,
+        1.0,
+        29.8,
+        459_651,
+        0.932,
+        0.873,
+        0.824,
+        Some((0.97, 0.01)),
+    ),
+    row(
+        2,
+        2.3,
+        200.0,
+        2.0,
+        46.9,
+        1_430_164,
+        0.943,
+        0.896,
+        0.620,
+        Some((1.14, 0.01)),
+    ),
+    row(
+        2,
+        2.5,
+        200.0,
+        3.0,
+        63.9,
+        5_020_131,
+        0.950,
+        0.918,
+        0.420,
+        Some((1.28, 0.01)),
+    ),
+    row(
+        2,
+        2.7,
+        100.0,
+        2.0,
+        62.7,
+        2_762_800,
+        0.934,
+        0.907,
+        0.239,
+        Some((1.33, 0.01)),
+    ),
+    row(
+        2,
+        2.9,
+        100.0,
+        1.0,
+        54.0,
+        3_089_316,
+        0.925,
+        0.898,
+        0.179,
+        Some((1.34, 0.01)),
+    ),
+    row(
+        3,
+        2.5,
+        200.0,
+        8.0,
+        8.8,
+        2_848_307,
+        0.763,
+        0.699,
+        0.995,
+        Some((2.05, 0.05)),
+    ),
+    row(
+        3,
+        2.75,
+        150.0,
+        3.0,
+        6.7,
+        2_060_317,
+        0.772,
+        0.669,
+        0.996,
+        Some((2.0, 0.02)),
+    ),
+    row(
+        3,
+        3.0,
+        150.0,
+        1.0,
+        4.9,
+        2_089_645,
+        0.812,
+        0.691,
+        0.997,
+        Some((2.02, 0.01)),
+    ),
+    row(
+        3,
+        3.3,
+        100.0,
+        1.0,
+        5.4,
+        3_187_515,
+        0.857,
+        0.745,
+        0.977,
+        Some((1.97, 0.01)),
+    ),
+    row(
+        3,
+        3.3,
+        50.0,
+        5.0,
+        9.2,
+        3_260_524,
+        0.832,
+        0.744,
+        0.862,
+        Some((1.97, 0.01)),
+    ),
+    row(
+        3,
+        3.3,
+        50.0,
+        1.0,
+        5.4,
+        652_106,
+        0.839,
+        0.746,
+        0.911,
+        Some((1.97, 0.01)),
+    ),
+    row(
+        3, 3.3, 32.0, 14.0, 12.9, 3_259_156, 0.814, 0.737, 0.772, None,
+    ),
     row(3, 3.3, 32.0, 1.0, 5.4, 232_797, 0.818, 0.738, 0.810, None),
-    row(3, 3.6, 50.0, 1.0, 6.1, 1_851_063, 0.839, 0.797, 0.527, Some((2.0, 0.01))),
-    row(3, 3.8, 50.0, 1.0, 6.8, 3_739_236, 0.822, 0.791, 0.338, Some((2.0, 0.01))),
+    row(
+        3,
+        3.6,
+        50.0,
+        1.0,
+        6.1,
+        1_851_063,
+        0.839,
+        0.797,
+        0.527,
+        Some((2.0, 0.01)),
+    ),
+    row(
+        3,
+        3.8,
+        50.0,
+        1.0,
+        6.8,
+        3_739_236,
+        0.822,
+        0.791,
+        0.338,
+        Some((2.0, 0.01)),
+    ),
 ];
 
 /// A system to run: the size distribution and the particle-count rule's inputs.
@@ -175,17 +325,25 @@ impl System {
     }
 
     fn name(&self) -> String {
-        format!("{}d-beta{}-lambda{}-n{}", self.d, self.beta, self.lambda, self.n)
+        format!(
+            "{}d-beta{}-lambda{}-n{}",
+            self.d, self.beta, self.lambda, self.n
+        )
     }
 }
 
 /// The systems of `--quick`: reduced systems of both dimensions, a few thousand particles
 /// each, two exponents per dimension so that the collapse has a curve to move.
 pub fn quick_systems() -> anyhow::Result<Vec<System>> {
-    [(2, 2.5, 16.0, 2000), (2, 2.9, 16.0, 2000), (3, 3.3, 5.0, 1500), (3, 3.8, 5.0, 1500)]
-        .iter()
-        .map(|&(d, beta, lambda, n)| System::reduced(d, beta, lambda, n))
-        .collect()
+    [
+        (2, 2.5, 16.0, 2000),
+        (2, 2.9, 16.0, 2000),
+        (3, 3.3, 5.0, 1500),
+        (3, 3.8, 5.0, 1500),
+    ]
+    .iter()
+    .map(|&(d, beta, lambda, n)| System::reduced(d, beta, lambda, n))
+    .collect()
 }
 
 /// One row of `table1.csv`, in the paper's columns.
@@ -302,7 +460,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     figures(&args.output, &results)?;
     eprintln!("table in {}", args.output.join("table1.csv").display());
-    print!("{}", std::fs::read_to_string(args.output.join("table1.csv"))?);
+    print!(
+        "{}",
+        std::fs::read_to_string(args.output.join("table1.csv"))?
+    );
     Ok(())
 }
 
@@ -510,10 +671,17 @@ fn figures(out: &Path, results: &[SystemResult]) -> anyhow::Result<()> {
             let mut curves = Vec::new();
             for r in &mine {
                 let path = out.join(r.system.name()).join(format!("sq_{which}.csv"));
-                let label = format!("β = {}, λ = {}, N = {}", r.system.beta, r.system.lambda, r.row.N);
+                let label = format!(
+                    "β = {}, λ = {}, N = {}",
+                    r.system.beta, r.system.lambda, r.row.N
+                );
                 curves.push(Curve::read_csv(&path)?.with_label(label));
             }
-            let what = if which == "all" { "all particles" } else { "non-rattlers" };
+            let what = if which == "all" {
+                "all particles"
+            } else {
+                "non-rattlers"
+            };
             let fits = vec![None; curves.len()];
             crate::plot::tables::sq_chart(&format!("S(q), {d}d, {what}"), &curves, &fits)
                 .save(&out.join(format!("sq_{d}d_{which}.png")))?;

@@ -31,7 +31,10 @@ pub(super) fn run(job: &JamRun) -> Result<Summary> {
         return match dim {
             2 => finish(job, Minimizer::<2>::from_state(state, threads)?, Some(from)),
             3 => finish(job, Minimizer::<3>::from_state(state, threads)?, Some(from)),
-            d => Err(Error::Param(format!("{}: a {d}d checkpoint", ckpt.display()))),
+            d => Err(Error::Param(format!(
+                "{}: a {d}d checkpoint",
+                ckpt.display()
+            ))),
         };
     }
     let params = &job.minimize;

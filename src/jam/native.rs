@@ -24,7 +24,10 @@ pub(super) fn run(job: &JamRun) -> Result<Summary> {
         return match checkpoint::dimension(&ckpt)? {
             2 => resume::<2>(job, &ckpt),
             3 => resume::<3>(job, &ckpt),
-            d => Err(Error::Param(format!("{}: a {d}d checkpoint", ckpt.display()))),
+            d => Err(Error::Param(format!(
+                "{}: a {d}d checkpoint",
+                ckpt.display()
+            ))),
         };
     }
     if job.resume {
@@ -167,7 +170,12 @@ fn finish<const D: usize>(
         &out.packing,
         "powerjam jam (native engine)",
     )?;
-    crate::lammps::dump::write_dump(&dir.join("final.dump"), &out.packing, out.summary.steps, &[])?;
+    crate::lammps::dump::write_dump(
+        &dir.join("final.dump"),
+        &out.packing,
+        out.summary.steps,
+        &[],
+    )?;
     // the final state is a checkpoint too: resuming a finished run is a no-op
     w.save(engine)?;
     let mut files = vec!["thermo.csv", "final.data", "final.dump", "checkpoint.bin"];

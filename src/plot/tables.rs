@@ -69,9 +69,7 @@ pub fn series_chart(
         [(name, _)] => (format!("{name} vs {x_name}"), name.to_string()),
         _ => (title.to_string(), String::new()),
     };
-    let mut chart = Chart::new(title, x_name, y_label)
-        .log_y(log_y)
-        .log_x(log_x);
+    let mut chart = Chart::new(title, x_name, y_label).log_y(log_y).log_x(log_x);
     // a missing value (`nan`, e.g. a run that did not finish) leaves a gap; on a log axis so
     // does a value ≤ 0
     let keep = |v: f64, log: bool| v.is_finite() && (!log || v > 0.0);

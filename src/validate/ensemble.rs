@@ -113,8 +113,13 @@ pub fn jam_one<const D: usize>(
     match spec.kind.target() {
         None if protocol == Protocol::Minimize => {
             let mp = crate::dem::minimize::MinimizeParams::for_jam(&params);
-            let out = crate::dem::minimize::jam(&start, &mp, threads, &mut crate::dem::minimize::Quiet)?;
-            Ok((out.packing, out.summary.halted, Some(out.summary.evaluations)))
+            let out =
+                crate::dem::minimize::jam(&start, &mp, threads, &mut crate::dem::minimize::Quiet)?;
+            Ok((
+                out.packing,
+                out.summary.halted,
+                Some(out.summary.evaluations),
+            ))
         }
         Some(_) if protocol == Protocol::Minimize => Err(Error::Param(format!(
             "{}: protocol minimize runs on the native engine only (LAMMPS refuses a cell-moving \

@@ -488,7 +488,11 @@ fn run_scene(scene: &Scene, dir: &Path, threads: usize) -> anyhow::Result<SceneR
     let results = run.structure_factors(&particles, &analysis, sets)?;
     let curves: Vec<Curve> = results.iter().map(Curve::from).collect();
     let ([fit_all, fit_nr], auto_fit) = run.fits(sets, &curves)?;
-    run.charts(&curves, &[fit_all.clone(), fit_nr.clone()], jam.particles as u64)?;
+    run.charts(
+        &curves,
+        &[fit_all.clone(), fit_nr.clone()],
+        jam.particles as u64,
+    )?;
     Ok(SceneReport {
         scene: scene.clone(),
         folder: path_str(dir),

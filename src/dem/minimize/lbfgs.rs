@@ -43,9 +43,11 @@ pub struct Lbfgs {
 
 /// A deterministic dot product (fixed blocks, summed in order).
 pub fn dot(a: &[f64], b: &[f64]) -> f64 {
-    block_sum(a.par_chunks(BLOCK).zip(b.par_chunks(BLOCK)).map(|(x, y)| {
-        x.iter().zip(y).map(|(p, q)| p * q).sum::<f64>()
-    }))
+    block_sum(
+        a.par_chunks(BLOCK)
+            .zip(b.par_chunks(BLOCK))
+            .map(|(x, y)| x.iter().zip(y).map(|(p, q)| p * q).sum::<f64>()),
+    )
 }
 
 /// `y ← y + a x`, returning `y_new · w` (one pass over the three vectors).
@@ -91,12 +93,16 @@ pub struct Diagonal<'a>(pub &'a [f64]);
 
 impl Preconditioner for Diagonal<'_> {
     fn apply(&self, v: &mut [f64]) {
-        v.par_iter_mut().zip(self.0.par_iter()).for_each(|(x, p)| *x *= p);
+        v.par_iter_mut()
+            .zip(self.0.par_iter())
+            .for_each(|(x, p)| *x *= p);
     }
     fn quad(&self, v: &[f64]) -> f64 {
-        block_sum(v.par_chunks(BLOCK).zip(self.0.par_chunks(BLOCK)).map(|(y, q)| {
-            y.iter().zip(q).map(|(a, b)| a * a * b).sum::<f64>()
-        }))
+        block_sum(
+            v.par_chunks(BLOCK)
+                .zip(self.0.par_chunks(BLOCK))
+                .map(|(y, q)| y.iter().zip(q).map(|(a, b)| a * a * b).sum::<f64>()),
+        )
     }
 }
 
@@ -139,7 +145,11 @@ impl Lbfgs {
             for i in (0..m).rev() {
                 let a = self.pairs[i].rho * sq;
                 self.alpha[i] = a;
-                let w = if i > 0 { &self.pairs[i - 1].s } else { &self.pairs[i].s };
+                let w = if i > 0 {
+                    &self.pairs[i - 1].s
+                } else {
+                    &self.pairs[i].s
+                };
                 sq = axpy_dot(d, -a, &self.pairs[i].y, w);
             }
         }
@@ -155,7 +165,11 @@ impl Lbfgs {
             let mut yr = dot(&self.pairs[0].y, d);
             for i in 0..m {
                 let b = self.pairs[i].rho * yr;
-                let w = if i + 1 < m { &self.pairs[i + 1].y } else { &self.pairs[i].y };
+                let w = if i + 1 < m {
+                    &self.pairs[i + 1].y
+                } else {
+                    &self.pairs[i].y
+                };
                 yr = axpy_dot(d, self.alpha[i] - b, &self.pairs[i].s, w);
             }
         }
@@ -175,24 +189,23 @@ impl Lbfgs {
         p.s.resize(n, 0.0);
         p.y.resize(n, 0.0);
         let (ss, yy, sy) = {
-            let parts: Vec<(f64, f64, f64)> = p
-                .s
-                .par_chunks_mut(BLOCK)
-                .zip(p.y.par_chunks_mut(BLOCK))
-                .enumerate()
-                .map(|(b, (s, y))| {
-                    let o = b * BLOCK;
-                    let mut acc = (0.0, 0.0, 0.0);
-                    for k in 0..s.len() {
-                        s[k] = z1[o + k] - z0[o + k];
-                        y[k] = g1[o + k] - g0[o + k];
-                        acc.0 += s[k] * s[k];
-                        acc.1 += y[k] * y[k];
-                        acc.2 += s[k] * y[k];
-                    }
-                    acc
-                })
-                .collect();
+            let parts: Vec<(f64, f64, f64)> =
+                p.s.par_chunks_mut(BLOCK)
+                    .zip(p.y.par_chunks_mut(BLOCK))
+                    .enumerate()
+                    .map(|(b, (s, y))| {
+                        let o = b * BLOCK;
+                        let mut acc = (0.0, 0.0, 0.0);
+                        for k in 0..s.len() {
+                            s[k] = z1[o + k] - z0[o + k];
+                            y[k] = g1[o + k] - g0[o + k];
+                            acc.0 += s[k] * s[k];
+                            acc.1 += y[k] * y[k];
+                            acc.2 += s[k] * y[k];
+                        }
+                        acc
+                    })
+                    .collect();
             parts
                 .iter()
                 .fold((0.0, 0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1, a.2 + b.2))
@@ -234,7 +247,9 @@ mod tests {
     }
 
     fn apply(a: &[Vec<f64>], x: &[f64]) -> Vec<f64> {
-        a.iter().map(|r| r.iter().zip(x).map(|(p, q)| p * q).sum()).collect()
+        a.iter()
+            .map(|r| r.iter().zip(x).map(|(p, q)| p * q).sum())
+            .collect()
     }
 
     /// Steps on a quadratic: the newest pair's secant condition `H y = s` holds exactly, for
@@ -258,7 +273,9 @@ mod tests {
         let pre: Vec<f64> = (0..n).map(|i| 1.0 / (1.0 + (i % k) as f64)).collect();
         for memory in [1, 3, 7] {
             let mut h = Lbfgs::new(memory);
-            let mut z: Vec<f64> = (0..n).map(|i| ((i * 7919) % 101) as f64 / 50.0 - 1.0).collect();
+            let mut z: Vec<f64> = (0..n)
+                .map(|i| ((i * 7919) % 101) as f64 / 50.0 - 1.0)
+                .collect();
             let mut g = op(&z);
             let mut d = Vec::new();
             for it in 0..10 {

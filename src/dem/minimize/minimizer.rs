@@ -662,11 +662,15 @@ impl<const D: usize> Minimizer<D> {
     fn iterate(&mut self) -> Result<bool> {
         let t = Instant::now();
         let mut d = std::mem::take(&mut self.d);
-        self.st.lbfgs.direction(&self.g, &Diagonal(&self.st.precond), &mut d);
+        self.st
+            .lbfgs
+            .direction(&self.g, &Diagonal(&self.st.precond), &mut d);
         let mut slope = dot(&self.g, &d);
         if !(slope < 0.0) {
             self.st.lbfgs.clear();
-            self.st.lbfgs.direction(&self.g, &Diagonal(&self.st.precond), &mut d);
+            self.st
+                .lbfgs
+                .direction(&self.g, &Diagonal(&self.st.precond), &mut d);
             slope = dot(&self.g, &d);
         }
         self.timing.lbfgs += t.elapsed().as_secs_f64();

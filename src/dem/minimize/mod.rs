@@ -327,4 +327,3 @@ pub fn jam<const D: usize>(
         summary,
     })
 }
-

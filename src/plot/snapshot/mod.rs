@@ -28,7 +28,6 @@
 //! a second to rasterise (docs/BENCHMARKS.md). SVGs hold one `<circle>` per disk image with
 //! exact coordinates, clipped to the cell.
 
-
 use plotters::prelude::*;
 use rayon::prelude::*;
 

@@ -56,7 +56,8 @@ impl Snapshot {
             let root = SVGBackend::with_string(&mut text, (l.width, l.height)).into_drawing_area();
             self.decorate(&root, &l)
                 .map_err(|e| crate::plot::plot_error(path, e))?;
-            root.present().map_err(|e| crate::plot::plot_error(path, e))?;
+            root.present()
+                .map_err(|e| crate::plot::plot_error(path, e))?;
         }
         // the disks go first, under the axes and labels plotters drew
         let (body, drawn) = self.svg_body(&l);
