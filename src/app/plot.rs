@@ -192,10 +192,10 @@ pub struct SeriesArgs {
     /// there are several).
     #[arg(long)]
     pub together: bool,
-    /// Chart title (default: the table's file name).
+    /// Chart title (default: the table's file name, or "COLUMN vs X" for one column).
     #[arg(long)]
     pub title: Option<String>,
-    /// y-axis label (with several columns together; one column names its own axis).
+    /// y-axis label (default: the column's name for one column, none for several).
     #[arg(long)]
     pub y_label: Option<String>,
     /// Output chart (.png or .svg).
@@ -450,23 +450,27 @@ pub fn run_series(args: SeriesArgs) -> anyhow::Result<()> {
         names[xi]
     );
     let col = |k: usize| (names[k].as_str(), cols[k].as_deref().unwrap_or_default());
-    if args.together || ys.len() == 1 {
-        let columns: Vec<(&str, &[f64])> = ys.iter().map(|&k| col(k)).collect();
-        let mut chart = series_chart(
-            &args.file.display().to_string(),
-            &names[xi],
-            &x,
-            &columns,
-            (args.log_x, args.log_y),
-            0,
-        );
+    // --title and --y-label replace what the chart would say of itself, on every chart
+    let named = |mut chart: crate::plot::Chart| {
         if let Some(t) = &args.title {
             chart.title = t.clone();
         }
         if let Some(l) = &args.y_label {
             chart.y_label = l.clone();
         }
-        chart.save(&args.output)?;
+        chart
+    };
+    if args.together || ys.len() == 1 {
+        let columns: Vec<(&str, &[f64])> = ys.iter().map(|&k| col(k)).collect();
+        named(series_chart(
+            &args.file.display().to_string(),
+            &names[xi],
+            &x,
+            &columns,
+            (args.log_x, args.log_y),
+            0,
+        ))
+        .save(&args.output)?;
         println!("wrote {}", args.output.display());
     } else {
         let stem = args
@@ -485,7 +489,15 @@ pub fn run_series(args: SeriesArgs) -> anyhow::Result<()> {
                 .map(|ch| if ch.is_ascii_alphanumeric() { ch } else { '_' })
                 .collect();
             let path = args.output.with_file_name(format!("{stem}_{safe}.{ext}"));
-            series_chart("", &names[xi], &x, &[col(k)], (args.log_x, args.log_y), c).save(&path)?;
+            named(series_chart(
+                "",
+                &names[xi],
+                &x,
+                &[col(k)],
+                (args.log_x, args.log_y),
+                c,
+            ))
+            .save(&path)?;
             println!("wrote {}", path.display());
         }
     }

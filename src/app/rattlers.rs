@@ -73,9 +73,7 @@ fn analyse<const D: usize>(
 ) -> anyhow::Result<PackingStats> {
     let a = Analysis::compute(p, args.tol, args.zmin, args.size_bins, args.hemisphere)?;
     if let Some(path) = &args.output {
-        let cols = a.columns();
-        let cols: Vec<(&str, &[f64])> = cols.iter().map(|(n, v)| (*n, v.as_slice())).collect();
-        crate::lammps::dump::write_dump(path, p, timestep, &cols)?;
+        a.write_dump(path, p, timestep)?;
     }
     Ok(a.stats)
 }

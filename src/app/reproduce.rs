@@ -506,9 +506,7 @@ fn run_system(s: &System, dir: &Path, threads: usize, tag: &str) -> anyhow::Resu
     let particles = read_particles(&dir.join("jam/final.data"), &ReadOptions::default())?;
     let analysis = crate::with_packing!(&particles.packing, p => {
         let a = Analysis::compute(p, 0.0, None, 10, false)?;
-        let cols = a.columns();
-        let cols: Vec<(&str, &[f64])> = cols.iter().map(|(n, v)| (*n, v.as_slice())).collect();
-        crate::lammps::dump::write_dump(&dir.join("rattlers.dump"), p, 0, &cols)?;
+        a.write_dump(&dir.join("rattlers.dump"), p, 0)?;
         anyhow::Ok(a)
     })?;
     crate::output::write_json(&dir.join("rattlers.json"), &analysis.stats)?;
@@ -538,17 +536,19 @@ fn run_system(s: &System, dir: &Path, threads: usize, tag: &str) -> anyhow::Resu
         lambda: Some(s.lambda),
         ..WindowArgs::default()
     };
-    let fit = |k: usize, w: &WindowArgs, name: &str| -> FitOutcome {
+    // a refused fit is a result (its reason goes to the table); a file that cannot be written
+    // is an error
+    let fit = |k: usize, w: &WindowArgs, name: &str| -> anyhow::Result<FitOutcome> {
         let (path, c) = &curves[k];
         let r = fit_curve(c, path, w).map(|(r, _)| r);
         if let Ok(r) = &r {
-            let _ = crate::output::write_json(&dir.join(format!("fit_{name}.json")), r);
+            crate::output::write_json(&dir.join(format!("fit_{name}.json")), r)?;
         }
-        FitOutcome::of(r)
+        Ok(FitOutcome::of(r))
     };
-    let fit_all = fit(0, &window, "all");
-    let fit_nr = fit(1, &window, "nr");
-    let fit_auto = fit(0, &auto, "auto");
+    let fit_all = fit(0, &window, "all")?;
+    let fit_nr = fit(1, &window, "nr")?;
+    let fit_auto = fit(0, &auto, "auto")?;
     let stats = &analysis.stats;
     let (d_f, d_f_err) = if fit_auto.d_f.is_some() {
         (fit_all.d_f, fit_all.d_f_err)

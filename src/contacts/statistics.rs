@@ -286,6 +286,19 @@ impl Analysis {
         }
         cols
     }
+
+    /// Writes `p` as a LAMMPS dump carrying [`Analysis::columns`] (what `powerjam rattlers -o`
+    /// writes, and what `sq --exclude-rattlers` reads back).
+    pub fn write_dump<const D: usize>(
+        &self,
+        path: &std::path::Path,
+        p: &Packing<D>,
+        timestep: u64,
+    ) -> Result<()> {
+        let cols = self.columns();
+        let cols: Vec<(&str, &[f64])> = cols.iter().map(|(n, v)| (*n, v.as_slice())).collect();
+        crate::lammps::dump::write_dump(path, p, timestep, &cols)
+    }
 }
 
 fn ratio(a: usize, b: usize) -> f64 {

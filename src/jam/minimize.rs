@@ -96,13 +96,12 @@ fn finish<const D: usize>(
     w.bar.finish_and_clear();
     let dir = &job.output;
     super::write_minimize_csv(&dir.join("thermo.csv"), D, m.thermo_rows())?;
-    let packing = m.packing()?;
-    crate::lammps::data::write_data(
-        &dir.join("final.data"),
-        &packing,
+    super::write_final(
+        job,
+        &m.packing()?,
+        out.iterations,
         "powerjam jam --protocol minimize",
     )?;
-    crate::lammps::dump::write_dump(&dir.join("final.dump"), &packing, out.iterations, &[])?;
     checkpoint::save_minimizer(&m, serde_json::json!({}), &dir.join("checkpoint.bin"))?;
     let row = &out.final_row;
     let mut s = Summary::base(
@@ -118,10 +117,7 @@ fn finish<const D: usize>(
     s.steps = out.iterations;
     s.rho = row.rho;
     s.ke_per_particle = 0.0;
-    s.pressure = ThermoRow::pressure_slots(D)
-        .iter()
-        .map(|&k| row.pressure[k])
-        .collect();
+    s.pressure = ThermoRow::reported_pressure(D, &row.pressure);
     s.wall_seconds = out.wall;
     s.neighbor_builds = Some(out.neighbor_builds);
     s.resumed_from_step = resumed;

@@ -259,6 +259,18 @@ impl Summary {
     }
 }
 
+/// The jammed state as `final.data` (LAMMPS data file, titled `title`) and `final.dump` (at
+/// `step`), the two files every native route leaves.
+fn write_final<const D: usize>(
+    job: &JamRun,
+    packing: &crate::packing::Packing<D>,
+    step: u64,
+    title: &str,
+) -> Result<()> {
+    crate::lammps::data::write_data(&job.output.join("final.data"), packing, title)?;
+    crate::lammps::dump::write_dump(&job.output.join("final.dump"), packing, step, &[])
+}
+
 /// Runs `job` to its end, writes the output folder and `summary.json`, and returns the summary.
 pub fn run(job: &JamRun) -> Result<Summary> {
     std::fs::create_dir_all(&job.output).map_err(|e| Error::io(&job.output, e))?;

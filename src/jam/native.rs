@@ -164,17 +164,11 @@ fn finish<const D: usize>(
     let out = dem::finish(engine, &mut w)?;
     w.bar.finish_and_clear();
     w.write_thermo(engine)?;
-    let dir = &job.output;
-    crate::lammps::data::write_data(
-        &dir.join("final.data"),
-        &out.packing,
-        "powerjam jam (native engine)",
-    )?;
-    crate::lammps::dump::write_dump(
-        &dir.join("final.dump"),
+    super::write_final(
+        job,
         &out.packing,
         out.summary.steps,
-        &[],
+        "powerjam jam (native engine)",
     )?;
     // the final state is a checkpoint too: resuming a finished run is a no-op
     w.save(engine)?;
@@ -196,10 +190,7 @@ fn finish<const D: usize>(
     s.steps = out.summary.steps;
     s.rho = row.rho;
     s.ke_per_particle = row.ke;
-    s.pressure = ThermoRow::pressure_slots(D)
-        .iter()
-        .map(|&k| row.pressure[k])
-        .collect();
+    s.pressure = ThermoRow::reported_pressure(D, &row.pressure);
     s.wall_seconds = out.summary.wall;
     s.timing = Some(out.summary.timing);
     s.neighbor_builds = Some(out.summary.neighbor_builds);

@@ -307,9 +307,7 @@ impl SceneRun<'_> {
         let timestep = particles.timestep.unwrap_or(0);
         let analysis = crate::with_packing!(&particles.packing, p => {
             let a = Analysis::compute(p, 0.0, None, 10, false)?;
-            let cols = a.columns();
-            let cols: Vec<(&str, &[f64])> = cols.iter().map(|(n, v)| (*n, v.as_slice())).collect();
-            crate::lammps::dump::write_dump(&self.file("rattlers.dump"), p, timestep, &cols)?;
+            a.write_dump(&self.file("rattlers.dump"), p, timestep)?;
             anyhow::Ok(a)
         })?;
         crate::output::write_json(&self.file("rattlers.json"), &analysis.stats)?;
@@ -488,15 +486,12 @@ fn run_scene(scene: &Scene, dir: &Path, threads: usize) -> anyhow::Result<SceneR
     let results = run.structure_factors(&particles, &analysis, sets)?;
     let curves: Vec<Curve> = results.iter().map(Curve::from).collect();
     let ([fit_all, fit_nr], auto_fit) = run.fits(sets, &curves)?;
-    run.charts(
-        &curves,
-        &[fit_all.clone(), fit_nr.clone()],
-        jam.particles as u64,
-    )?;
+    let particles = jam.particles as u64;
+    run.charts(&curves, &[fit_all.clone(), fit_nr.clone()], particles)?;
     Ok(SceneReport {
         scene: scene.clone(),
         folder: path_str(dir),
-        particles: jam.particles as u64,
+        particles,
         n_big: generated.n_big as u64,
         halted: jam.halted,
         steps: jam.steps,

@@ -84,14 +84,19 @@ impl ThermoRow {
         lengths: &[f64],
         tilts: &[f64],
     ) -> Vec<f64> {
-        let mut v: Vec<f64> = Self::pressure_slots(dim)
-            .iter()
-            .map(|&k| pressure[k])
-            .collect();
+        let mut v = Self::reported_pressure(dim, pressure);
         v.push(rho);
         v.extend_from_slice(lengths);
         v.extend_from_slice(tilts);
         v
+    }
+
+    /// The components of `pressure` (LAMMPS order) a `dim`-dimensional deck reports.
+    pub fn reported_pressure(dim: usize, pressure: &[f64; 6]) -> Vec<f64> {
+        Self::pressure_slots(dim)
+            .iter()
+            .map(|&k| pressure[k])
+            .collect()
     }
 
     /// Pressure components a `dim`-dimensional deck reports (LAMMPS indices − 1).
