@@ -3,13 +3,14 @@
 //!
 //! The rule's inputs are the paper's (d, β, λ, ρ) and a representativity multiplier `m` per
 //! row; its outputs are N = ⌈m·n_big/P_big⌉ (n_big = 10 in 3d, 50 in 2d, P_big = P(D > 0.95λ))
-//! and L/λσ = (N⟨v⟩/ρ)^{1/d}/λ. The multipliers are fixed inputs below, not derived from the
+//! and L/λσ = (N⟨v⟩/ρ)^{1/d}/λ. The multipliers (those of `powerjam reproduce`'s table) are fixed inputs, not derived from the
 //! table, so both outputs are checked against the paper's N and L/λσ columns independently:
 //! N within 1.5 % and L/λσ, computed from the rule's own N, within 1 % (the column is printed
 //! to three digits). The 2d β = 2.5, λ = 200 row is the one exception: its N implies m = 2.84,
 //! and m = 3 gives N +5.6 % and L/λσ +2.9 %; it is checked to be exactly that, so a regression
 //! in the formulas cannot hide behind it.
 
+use powerjam::app::reproduce::TABLE1;
 use powerjam::psd::{default_n_big, PowerLaw};
 
 #[derive(Debug, serde::Deserialize)]
@@ -22,6 +23,12 @@ struct Row {
     #[serde(rename = "N")]
     n: usize,
     rho: f64,
+    #[serde(rename = "rho_NR")]
+    rho_nr: f64,
+    #[serde(rename = "phi_R")]
+    phi_r: f64,
+    d_f: Option<f64>,
+    d_f_err: Option<f64>,
 }
 
 fn rows() -> Vec<Row> {
@@ -33,11 +40,11 @@ fn rows() -> Vec<Row> {
         .collect()
 }
 
-/// The representativity multiplier of each row of Table 1, in the table's order.
-const MULTIPLIERS: [f64; 15] = [
-    1.0, 2.0, 3.0, 2.0, 1.0, // 2d
-    8.0, 3.0, 1.0, 1.0, 5.0, 1.0, 14.0, 1.0, 1.0, 1.0, // 3d
-];
+/// The representativity multiplier of each row of Table 1, in the table's order: the one
+/// `powerjam reproduce` generates with (its table is checked against the paper's below).
+fn multipliers() -> Vec<f64> {
+    TABLE1.iter().map(|r| r.multiplier).collect()
+}
 
 fn is_known_outlier(r: &Row) -> bool {
     r.d == 2 && r.beta == 2.5 && r.lambda == 200.0
@@ -53,8 +60,9 @@ fn by_rule(r: &Row, m: f64) -> (usize, f64) {
 #[test]
 fn particle_counts_and_cell_sizes_follow_from_the_rule() {
     let rows = rows();
-    assert_eq!(rows.len(), MULTIPLIERS.len());
-    for (r, &m) in rows.iter().zip(&MULTIPLIERS) {
+    let ms = multipliers();
+    assert_eq!(rows.len(), ms.len());
+    for (r, &m) in rows.iter().zip(&ms) {
         let (n, l) = by_rule(r, m);
         let dn = (n as f64 - r.n as f64) / r.n as f64;
         let dl = (l - r.l_over_lambda) / r.l_over_lambda;
@@ -95,6 +103,43 @@ fn every_row_expects_at_least_n_big_large_particles() {
         assert!(
             expected_big >= 0.98 * default_n_big(r.d) as f64,
             "{r:?}: expects {expected_big:.1} large particles"
+        );
+    }
+}
+
+#[test]
+fn the_reproduction_runs_the_paper_table() {
+    // `powerjam reproduce` carries Table 1 as data: every value equals the paper's file
+    let rows = rows();
+    assert_eq!(rows.len(), TABLE1.len());
+    for (r, t) in rows.iter().zip(TABLE1.iter()) {
+        assert_eq!(
+            (
+                r.d,
+                r.beta,
+                r.lambda,
+                r.n,
+                r.l_over_lambda,
+                r.rho,
+                r.rho_nr,
+                r.phi_r
+            ),
+            (
+                t.d,
+                t.beta,
+                t.lambda,
+                t.n,
+                t.l_over_lambda_sigma,
+                t.rho,
+                t.rho_nr,
+                t.phi_r
+            ),
+            "{r:?} against {t:?}"
+        );
+        assert_eq!(
+            (r.d_f, r.d_f_err),
+            (t.d_f, t.d_f_err),
+            "{r:?} against {t:?}"
         );
     }
 }
