@@ -3,8 +3,8 @@
 //!
 //! The rule's inputs are the paper's (d, β, λ, ρ) and a representativity multiplier `m` per
 //! row; its outputs are N = ⌈m·n_big/P_big⌉ (n_big = 10 in 3d, 50 in 2d, P_big = P(D > 0.95λ))
-//! and L/λσ = (N⟨v⟩/ρ)^{1/d}/λ. The multipliers (those of `powerjam reproduce`'s table) are fixed inputs, not derived from the
-//! table, so both outputs are checked against the paper's N and L/λσ columns independently:
+//! and L/λσ = (N⟨v⟩/ρ)^{1/d}/λ. The multipliers (those of `powerjam reproduce`'s table) are
+//! fixed inputs, not derived from the table, so both outputs are checked against the paper's N and L/λσ columns independently:
 //! N within 1.5 % and L/λσ, computed from the rule's own N, within 1 % (the column is printed
 //! to three digits). The 2d β = 2.5, λ = 200 row is the one exception: its N implies m = 2.84,
 //! and m = 3 gives N +5.6 % and L/λσ +2.9 %; it is checked to be exactly that, so a regression
