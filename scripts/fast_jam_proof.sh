@@ -6,6 +6,7 @@
 #   routes: paper    — the paper's protocol (damped dynamics under the barostat, its masses)
 #           masses   — the same dynamics with surface masses (generate --masses surface)
 #           minimize — enthalpy minimisation (jam --protocol minimize)
+#           hybrid   — the paper's dynamics to KE/N < 1e-8, then the minimiser (--protocol hybrid)
 #           lammps   — the paper's protocol in Debian LAMMPS, on the first LAMMPS_SEEDS seeds
 # Usage: scripts/fast_jam_proof.sh DIM [K] [WORKDIR]
 #   DIM 3: β = 3.3, λ = 10, one particle above 0.95λ (N ≈ 1,600), Δt = 0.02 (the paper's);
@@ -53,6 +54,7 @@ for seed in $(seq 1 "$K"); do
     [ -f "$W/gen-$m-$seed.data" ] || "$P" generate $GEN --seed "$seed" --masses $m -o "$W/gen-$m-$seed.data" > /dev/null
   done
   run minimize "$seed" "$W/gen-paper-$seed.data" --protocol minimize
+  run hybrid "$seed" "$W/gen-paper-$seed.data" --protocol hybrid --dt $DT --max-steps 20000000
   run masses "$seed" "$W/gen-surface-$seed.data" --dt $DT --max-steps 20000000
   run paper "$seed" "$W/gen-paper-$seed.data" --dt $DT --max-steps 20000000
   # the paper's protocol in Debian LAMMPS on the first LAMMPS_SEEDS seeds (default 3)
@@ -60,7 +62,7 @@ for seed in $(seq 1 "$K"); do
     run lammps "$seed" "$W/gen-paper-$seed.data" --engine lammps-2021 --dt $DT --max-steps 20000000
   fi
 done
-for route in masses minimize lammps; do
+for route in masses minimize hybrid lammps; do
   if compgen -G "$W/paper-*/final.data" > /dev/null && compgen -G "$W/$route-*/final.data" > /dev/null; then
     "$P" validate --compare "$W/paper-*/final.data" "$W/$route-*/final.data" \
       -o "$W/compare-$route" --json > "$R/compare-$route.json" || true

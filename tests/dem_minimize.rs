@@ -30,28 +30,10 @@ fn generate(dir: &Path, dim: &str, n: &str, phi0: &str) -> String {
     data
 }
 
-fn jam_and_judge<const D: usize>(n: &str, phi0: &str, rho_range: (f64, f64)) {
-    let dir = tempfile::tempdir().unwrap();
-    let data = generate(dir.path(), &D.to_string(), n, phi0);
-    let out_dir = dir.path().join("jam").display().to_string();
-    let out = powerjam(&[
-        "jam",
-        &data,
-        "--protocol",
-        "minimize",
-        "-o",
-        &out_dir,
-        "--json",
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    assert_eq!(summary["halted"], true, "{summary}");
-    assert!(summary["evaluations"].as_u64().unwrap() > 0);
-    let pk = read_data_dim::<D>(&dir.path().join("jam/final.data")).unwrap();
+/// Checks the written state from outside: every stress component at its target, every particle
+/// in force balance, ρ in `rho_range`, at rest. Returns ρ.
+fn judge<const D: usize>(file: &Path, rho_range: (f64, f64)) -> f64 {
+    let pk = read_data_dim::<D>(file).unwrap();
     let sf = static_forces(&pk, 1.0).unwrap();
     let pa = 1e-4;
     let slots: &[usize] = if D == 3 {
@@ -78,6 +60,162 @@ fn jam_and_judge<const D: usize>(n: &str, phi0: &str, rho_range: (f64, f64)) {
         .unwrap()
         .iter()
         .all(|v| v.norm() == 0.0));
+    rho
+}
+
+fn jam_and_judge<const D: usize>(n: &str, phi0: &str, rho_range: (f64, f64)) {
+    let dir = tempfile::tempdir().unwrap();
+    let data = generate(dir.path(), &D.to_string(), n, phi0);
+    let out_dir = dir.path().join("jam").display().to_string();
+    let out = powerjam(&[
+        "jam",
+        &data,
+        "--protocol",
+        "minimize",
+        "-o",
+        &out_dir,
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(summary["halted"], true, "{summary}");
+    assert!(summary["evaluations"].as_u64().unwrap() > 0);
+    judge::<D>(&dir.path().join("jam/final.data"), rho_range);
+}
+
+/// The hybrid route keeps the state its dynamics reached and only settles it: the minimiser
+/// moves ρ by far less than the 0.004 between the minimiser's and the paper's states, and
+/// the written state is in force balance. Resumed after its first stage, it does not run the
+/// dynamics again and ends in the same state, bit for bit.
+#[test]
+fn hybrid_settles_the_dynamics_state_and_resumes_after_its_first_stage() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = generate(dir.path(), "2", "300", "0.4");
+    let out_dir = dir.path().join("jam");
+    let out_s = out_dir.display().to_string();
+    let args = [
+        "jam",
+        &data,
+        "--protocol",
+        "hybrid",
+        "--dt",
+        "0.1",
+        "-o",
+        &out_s,
+        "--json",
+    ];
+    let out = powerjam(&args);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(summary["protocol"], "hybrid", "{summary}");
+    assert_eq!(summary["halted"], true, "{summary}");
+    let dynamics = &summary["dynamics"];
+    assert_eq!(dynamics["halted"], true, "{summary}");
+    let ke = dynamics["ke_per_particle"].as_f64().unwrap();
+    assert!(ke < 1e-8 && ke > 1e-10, "handed over at KE/N = {ke}");
+    assert!(dynamics["steps"].as_u64().unwrap() > 1000);
+    let rho = judge::<2>(&out_dir.join("final.data"), (0.80, 0.90));
+    let handed = dynamics["rho"].as_f64().unwrap();
+    assert!(
+        (rho - handed).abs() < 5e-4,
+        "the minimiser moved ρ from {handed} to {rho}"
+    );
+    assert!(
+        summary["wall_seconds"].as_f64().unwrap() >= dynamics["wall_seconds"].as_f64().unwrap()
+    );
+    // the first stage's own files are a paper-protocol jam
+    let stage: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out_dir.join("dynamics/summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(stage["protocol"], "paper");
+    assert_eq!(stage["rho"], dynamics["rho"]);
+
+    let before = std::fs::read(out_dir.join("final.data")).unwrap();
+    for f in [
+        "summary.json",
+        "final.data",
+        "final.dump",
+        "checkpoint.bin",
+        "thermo.csv",
+    ] {
+        std::fs::remove_file(out_dir.join(f)).unwrap();
+    }
+    let mut resumed = args.to_vec();
+    resumed.push("--resume");
+    let out = powerjam(&resumed);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(
+        err.contains("dynamics stage") && err.contains("is done"),
+        "{err}"
+    );
+    assert_eq!(std::fs::read(out_dir.join("final.data")).unwrap(), before);
+}
+
+/// Past the first stage's --max-steps there is no hand-over: the run says so and writes no
+/// final state; a hand-over below the paper's own halt, or at zero, is refused.
+#[test]
+fn hybrid_edges_are_stated() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = generate(dir.path(), "2", "100", "0.3");
+    let out_dir = dir.path().join("jam");
+    let out_s = out_dir.display().to_string();
+    let out = powerjam(&[
+        "jam",
+        &data,
+        "--protocol",
+        "hybrid",
+        "--max-steps",
+        "2000",
+        "-o",
+        &out_s,
+        "--json",
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(summary["halted"], false, "{summary}");
+    assert_eq!(summary["dynamics"]["halted"], false, "{summary}");
+    assert_eq!(summary["dynamics"]["steps"], 2000, "{summary}");
+    assert!(!out_dir.join("final.data").exists());
+    let out = powerjam(&[
+        "jam",
+        &data,
+        "--protocol",
+        "hybrid",
+        "--max-steps",
+        "2000",
+        "-o",
+        &out_s,
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("before the hand-over after 2000 steps"),
+        "{err}"
+    );
+    for (ke, needle) in [("1e-12", "below --tol-ke"), ("0", "must be > 0")] {
+        let out = powerjam(&[
+            "jam",
+            &data,
+            "--protocol",
+            "hybrid",
+            "--handover-ke",
+            ke,
+            "-o",
+            &out_s,
+        ]);
+        assert!(!out.status.success());
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(needle), "--handover-ke {ke}: {err}");
+    }
 }
 
 #[test]

@@ -1,4 +1,4 @@
-//! `jam --protocol minimize` judged by LAMMPS: Debian's `lmp` (29Sep2021) reads the written
+//! `jam --protocol minimize` and `--protocol hybrid` judged by LAMMPS: Debian's `lmp` (29Sep2021) reads the written
 //! `final.data`, zeroes the velocities and evaluates the paper's elastic force law itself
 //! (`gran/hooke`, `compute pressure NULL virial`, `run 0`; the deck is
 //! `lammps::deck::static_deck`). Its own numbers must meet the minimiser's halt: every stress
@@ -34,9 +34,9 @@ fn powerjam(args: &[&str]) -> serde_json::Value {
     serde_json::from_slice(&out.stdout).unwrap_or(serde_json::Value::Null)
 }
 
-/// Generates a dilute packing and jams it with the minimiser; returns the summary and the
-/// folder holding `final.data`.
-fn jam(dir: &Path, dim: usize, n: &str, phi0: &str) -> serde_json::Value {
+/// Generates a dilute packing and jams it by `route` (a route that ends in the minimiser);
+/// returns the summary.
+fn jam(dir: &Path, dim: usize, n: &str, phi0: &str, route: &[&str]) -> serde_json::Value {
     let data = dir.join("in.data").display().to_string();
     powerjam(&[
         "generate",
@@ -59,11 +59,9 @@ fn jam(dir: &Path, dim: usize, n: &str, phi0: &str) -> serde_json::Value {
     ]);
     let out = dir.join("jam").display().to_string();
     let (p, tp, tf) = (PA.to_string(), TOL_P.to_string(), TOL_F.to_string());
-    powerjam(&[
-        "jam",
-        &data,
-        "--protocol",
-        "minimize",
+    let mut args = vec!["jam", &data];
+    args.extend_from_slice(route);
+    args.extend_from_slice(&[
         "--pressure",
         &p,
         "--tol-p",
@@ -73,13 +71,14 @@ fn jam(dir: &Path, dim: usize, n: &str, phi0: &str) -> serde_json::Value {
         "-o",
         &out,
         "--json",
-    ])
+    ]);
+    powerjam(&args)
 }
 
-fn lammps_judges<const D: usize>(n: &str, phi0: &str) {
+fn lammps_judges<const D: usize>(n: &str, phi0: &str, route: &[&str]) {
     let lmp = dem_common::lmp2021();
     let dir = tempfile::tempdir().unwrap();
-    let summary = jam(dir.path(), D, n, phi0);
+    let summary = jam(dir.path(), D, n, phi0, route);
     assert_eq!(summary["halted"], true, "{summary}");
     let fin = read_data_dim::<D>(&dir.path().join("jam/final.data")).unwrap();
     let judge = dir.path().join("lammps");
@@ -174,10 +173,32 @@ fn lammps_judges<const D: usize>(n: &str, phi0: &str) {
 
 #[test]
 fn lammps_finds_minimized_disks_at_the_target_stress_and_in_force_balance() {
-    lammps_judges::<2>("300", "0.4");
+    lammps_judges::<2>("300", "0.4", &["--protocol", "minimize"]);
+}
+
+/// LAMMPS's own dynamics (the Debian deck) to the hand-over, then the native minimiser.
+#[test]
+fn lammps_finds_hybrid_disks_from_its_own_dynamics_in_force_balance() {
+    lammps_judges::<2>(
+        "300",
+        "0.4",
+        &[
+            "--protocol",
+            "hybrid",
+            "--engine",
+            "lammps-2021",
+            "--dt",
+            "0.1",
+        ],
+    );
+}
+
+#[test]
+fn lammps_finds_hybrid_spheres_at_the_target_stress_and_in_force_balance() {
+    lammps_judges::<3>("250", "0.3", &["--protocol", "hybrid", "--dt", "0.1"]);
 }
 
 #[test]
 fn lammps_finds_minimized_spheres_at_the_target_stress_and_in_force_balance() {
-    lammps_judges::<3>("250", "0.3");
+    lammps_judges::<3>("250", "0.3", &["--protocol", "minimize"]);
 }

@@ -47,7 +47,8 @@ pub struct Args {
     /// Box control of the native engine (default: deform-pressure; `none` keeps the box).
     #[arg(long, value_enum)]
     pub barostat: Option<BarostatKind>,
-    /// How the native engine jams: the paper's damped dynamics, or enthalpy minimisation.
+    /// How to jam: the paper's damped dynamics, enthalpy minimisation (native), or the dynamics
+    /// to a loose halt followed by the minimiser (hybrid).
     #[arg(long = "protocol", value_enum, default_value_t = Method::Paper)]
     pub method: Method,
     #[command(flatten)]
@@ -58,6 +59,10 @@ pub struct Args {
     /// (masses set the speed of the damped dynamics, not the static state).
     #[arg(long, value_enum)]
     pub masses: Option<crate::packing::Masses>,
+    /// KE/N at which `--protocol hybrid` hands the dynamics over to the minimiser (at 1e-8 the
+    /// minimiser ends in the paper's states; looser is faster and lower in ρ).
+    #[arg(long, default_value_t = crate::jam::DEFAULT_HANDOVER_KE)]
+    pub handover_ke: f64,
     /// How the native deform-pressure barostat caps tilt rates: `fixed` (r_max·l, as intended and
     /// as LAMMPS after PR #5191) or `wheel2025` (r_max, as LAMMPS 2024 … 2025.7.22).
     #[arg(long, value_enum, default_value_t = crate::dem::barostat::TiltCap::Fixed)]
@@ -133,6 +138,7 @@ impl Args {
                 ..Default::default()
             },
             masses: self.masses,
+            handover_ke: self.handover_ke,
             checkpoint_every: self.checkpoint_every,
             resume: self.resume,
             neighbor: self.neighbor,

@@ -9,6 +9,8 @@
 //!   `tol_ke` ([`crate::dem`]);
 //! - **minimize**: enthalpy minimisation `U + p_a V` with the cell as degrees of freedom,
 //!   halted on the stresses and on max_i |F_i| / (p_a D_i^(d−1)) ([`crate::dem::minimize`]);
+//! - **hybrid**: the paper's dynamics (native or LAMMPS) to a loose kinetic-energy halt, then
+//!   the minimiser from there ([`hybrid`]): the paper's states, without the dynamics' last decades;
 //! - **LAMMPS**: the paper's protocol in either LAMMPS build, through the decks of
 //!   [`crate::lammps::deck`].
 //!
@@ -23,6 +25,7 @@
 //! [`JamRun::masses`] replaces the file's per-atom densities before a dynamics run (the
 //! surface masses of [`Masses::Surface`] are the fast choice at broad size ratios).
 
+pub mod hybrid;
 mod lammps;
 mod minimize;
 mod native;
@@ -30,7 +33,7 @@ mod tables;
 
 use std::path::PathBuf;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::dem::minimize::{MinimizeParams, MinimizeTiming};
 use crate::dem::{EngineOptions, Timing};
@@ -65,6 +68,9 @@ pub enum Method {
     /// Enthalpy minimisation with the cell as degrees of freedom (preconditioned L-BFGS),
     /// halted on the stresses and the force balance of every particle.
     Minimize,
+    /// The paper's dynamics to KE/N < --handover-ke, then the minimiser (the paper's states,
+    /// faster).
+    Hybrid,
 }
 
 /// The protocol in each dimension: the particle file (or the checkpoint) decides which applies,
@@ -115,6 +121,9 @@ pub struct JamRun {
     pub options: EngineOptions,
     /// Replace the file's per-atom densities before a dynamics run.
     pub masses: Option<Masses>,
+    /// Kinetic energy per particle at which the hybrid route's dynamics hands over to the
+    /// minimiser.
+    pub handover_ke: f64,
     /// Seconds between checkpoints of the native routes.
     pub checkpoint_every: f64,
     /// Continue from `output/checkpoint.bin` when it exists (its stored settings win).
@@ -139,6 +148,7 @@ impl JamRun {
             minimize: MinimizeParams::for_jam(&JamParams::paper(3, pressure)),
             options: EngineOptions::default(),
             masses: None,
+            handover_ke: DEFAULT_HANDOVER_KE,
             checkpoint_every: 60.0,
             resume: false,
             neighbor: NeighborStyle::Multi,
@@ -151,6 +161,40 @@ impl JamRun {
     }
 }
 
+/// The hybrid route's default hand-over: at 10⁻⁸ the minimiser ends in the paper's states
+/// (2d β = 2.5, λ = 32: paired ρ −0.00003 ± 0.00002), at 10⁻⁶ 0.0008 below them.
+pub const DEFAULT_HANDOVER_KE: f64 = 1e-8;
+
+/// The first stage of the hybrid route, as its `dynamics/summary.json` records it.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Stage {
+    pub barostat: String,
+    pub dim: usize,
+    pub particles: usize,
+    pub halted: bool,
+    pub steps: u64,
+    pub rho: f64,
+    pub ke_per_particle: f64,
+    pub pressure: Vec<f64>,
+    pub wall_seconds: f64,
+}
+
+impl Stage {
+    fn of(s: &Summary) -> Stage {
+        Stage {
+            barostat: s.barostat.clone(),
+            dim: s.dim,
+            particles: s.particles,
+            halted: s.halted,
+            steps: s.steps,
+            rho: s.rho,
+            ke_per_particle: s.ke_per_particle,
+            pressure: s.pressure.clone(),
+            wall_seconds: s.wall_seconds,
+        }
+    }
+}
+
 /// What `summary.json` holds.
 #[derive(Debug, Serialize)]
 pub struct Summary {
@@ -160,7 +204,8 @@ pub struct Summary {
     pub dim: usize,
     pub particles: usize,
     pub halted: bool,
-    /// Steps of the dynamics, iterations of the minimiser.
+    /// Steps of the dynamics, iterations of the minimiser (hybrid: of the minimiser; the
+    /// dynamics' steps are in `dynamics`).
     pub steps: u64,
     /// Packing fraction ρ of the final state.
     pub rho: f64,
@@ -193,6 +238,9 @@ pub struct Summary {
     pub capped_steps: Option<u64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub backtracks: Option<u64>,
+    /// The hybrid route's first stage; `wall_seconds` includes it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub dynamics: Option<Stage>,
 }
 
 impl Summary {
@@ -230,23 +278,29 @@ impl Summary {
             minimize_timing: None,
             capped_steps: None,
             backtracks: None,
+            dynamics: None,
         }
     }
 
     /// One line for the terminal.
     pub fn line(&self, output: &std::path::Path) -> String {
+        let stopped_in_dynamics = self.dynamics.as_ref().is_some_and(|d| !d.halted);
         let what = match (self.halted, self.protocol) {
             (true, _) => "jammed (halt criteria met)",
             (false, Method::Paper) => "stopped at --max-steps",
-            (false, Method::Minimize) => "stopped at --max-evaluations",
+            (false, Method::Hybrid) if stopped_in_dynamics => {
+                "stopped at --max-steps before the hand-over"
+            }
+            (false, _) => "stopped at --max-evaluations",
         };
-        let unit = match self.protocol {
-            Method::Paper => "steps",
-            Method::Minimize => "iterations",
+        let after = match (&self.dynamics, self.protocol) {
+            (Some(d), _) if stopped_in_dynamics => format!("{} steps", d.steps),
+            (Some(d), _) => format!("{} steps and {} iterations", d.steps, self.steps),
+            (None, Method::Paper) => format!("{} steps", self.steps),
+            (None, _) => format!("{} iterations", self.steps),
         };
         format!(
-            "{what} after {} {unit}: ρ = {:.6}, KE/N = {:.3e}, P = [{}]; results in {}",
-            self.steps,
+            "{what} after {after}: ρ = {:.6}, KE/N = {:.3e}, P = [{}]; results in {}",
             self.rho,
             self.ke_per_particle,
             self.pressure
@@ -277,6 +331,7 @@ pub fn run(job: &JamRun) -> Result<Summary> {
     let summary = match (job.engine, job.method) {
         (EngineChoice::Rust, Method::Paper) => native::run(job)?,
         (EngineChoice::Rust, Method::Minimize) => minimize::run(job)?,
+        (_, Method::Hybrid) => hybrid::run(job)?,
         (_, Method::Minimize) => {
             return Err(Error::Param(
                 "--protocol minimize runs in the native engine (--engine rust): LAMMPS has no \

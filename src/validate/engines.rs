@@ -124,9 +124,10 @@ impl EngineSpec {
                         "paper" => Protocol::Paper,
                         "masses" => Protocol::Masses,
                         "minimize" => Protocol::Minimize,
+                        "hybrid" => Protocol::Hybrid,
                         _ => {
                             return Err(Error::Param(format!(
-                                "protocol={v} in {text:?}: use paper, masses or minimize"
+                                "protocol={v} in {text:?}: use paper, masses, minimize or hybrid"
                             )))
                         }
                     })

@@ -39,6 +39,9 @@ pub enum Protocol {
     /// Enthalpy minimisation at the applied pressure (native engine only; `jam --protocol
     /// minimize`), halted on the stresses and on every particle's force balance.
     Minimize,
+    /// The paper's compression (either engine) to KE/N below [`crate::jam::DEFAULT_HANDOVER_KE`],
+    /// then the minimiser (`jam --protocol hybrid`).
+    Hybrid,
 }
 
 impl Protocol {
@@ -47,6 +50,7 @@ impl Protocol {
             Protocol::Paper => "paper",
             Protocol::Masses => "masses",
             Protocol::Minimize => "minimize",
+            Protocol::Hybrid => "hybrid",
         }
     }
 
@@ -99,7 +103,8 @@ pub fn perturbed<const D: usize>(p: &Packing<D>, seed: u64, a: f64) -> Packing<D
 }
 
 /// Jams `p` with engine `spec` under `protocol`, working in `work`. Returns the final state,
-/// whether the halt criteria were met, and the number of steps.
+/// whether the halt criteria were met, and the number of steps (of the dynamics, or the
+/// minimiser's evaluations).
 pub fn jam_one<const D: usize>(
     p: &Packing<D>,
     base: &JamParams,
@@ -108,8 +113,20 @@ pub fn jam_one<const D: usize>(
     threads: usize,
     work: &Path,
 ) -> Result<(Packing<D>, bool, Option<u64>)> {
-    let params = spec.params(base);
+    let mut params = spec.params(base);
     let start = protocol.prepare(p);
+    if protocol == Protocol::Hybrid {
+        params.tol_ke = params.tol_ke.max(crate::jam::DEFAULT_HANDOVER_KE);
+        let (stage, halted, steps) =
+            jam_one(&start, &params, spec, Protocol::Paper, threads, work)?;
+        if !halted {
+            return Ok((stage, false, steps));
+        }
+        let mp = crate::dem::minimize::MinimizeParams::for_jam(&params);
+        let out =
+            crate::dem::minimize::jam(&stage, &mp, threads, &mut crate::dem::minimize::Quiet)?;
+        return Ok((out.packing, out.summary.halted, steps));
+    }
     match spec.kind.target() {
         None if protocol == Protocol::Minimize => {
             let mp = crate::dem::minimize::MinimizeParams::for_jam(&params);
