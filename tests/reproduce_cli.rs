@@ -104,3 +104,37 @@ fn quick_reproduction_writes_the_paper_columns_and_resumes() {
     assert!(!none.status.success());
     assert!(String::from_utf8_lossy(&none.stderr).contains("--quick"));
 }
+
+/// A Table 1 row that even one large particle at the paper's λ puts beyond --max-particles
+/// keeps its line, with the count it would need by the paper's rule (N = ⌈m n_big / P_big⌉ at
+/// n_big = m = 1: the row's N by that rule over m·n_big; tests/table1.rs checks the rule's N
+/// against the paper's) and its measured columns empty.
+#[test]
+fn full_reproduction_states_the_rows_out_of_reach() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("rep");
+    let o = out.display().to_string();
+    let run = powerjam(&["reproduce", "--full", "--max-particles", "100", "--out", &o]);
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "{err}");
+    let (_, rows) = table(&out.join("table1.csv"));
+    let paper = powerjam::app::reproduce::TABLE1;
+    assert_eq!(rows.len(), paper.len());
+    for (r, p) in rows.iter().zip(&paper) {
+        assert_eq!(r[10], "not run", "{r:?}");
+        assert!(r[5].is_empty() && r[6].is_empty() && r[7].is_empty(), "{r:?}");
+        let n_min: f64 = r[3].parse().unwrap();
+        let n_big = powerjam::psd::default_n_big(p.d);
+        let share = p.multiplier * n_big as f64;
+        let law = powerjam::psd::PowerLaw::new(p.beta, p.lambda).unwrap();
+        let n_row = law.particle_count(n_big, p.multiplier).unwrap() as f64;
+        assert!(
+            (n_min * share - n_row).abs() <= share,
+            "{r:?}: {n_min} × {share} against the rule's {n_row}"
+        );
+    }
+    assert_eq!(err.matches("not run").count(), paper.len(), "{err}");
+    let (head, srows) = table(&out.join("systems.csv"));
+    let size = head.iter().position(|h| h == "size").unwrap();
+    assert!(srows.iter().all(|s| s[size].contains("--max-particles 100")));
+}

@@ -17,6 +17,10 @@
 //! Where the paper's N exceeds `--max-particles`, the system keeps its λ and gets fewer large
 //! particles (m = 1, n_big below the paper's), which `systems.csv` states; the cost is a smaller
 //! cell (L/λσ) and so a shorter homogeneous range below 2π/λ, not a narrower fractal window.
+//! A row whose single large particle at the paper's λ already needs more than `--max-particles`
+//! is not run: it keeps its line in `table1.csv` (protocol `not run`, N the count it needs,
+//! measured columns empty) and `systems.csv` says why. Two rows reduced to the same system (the
+//! two 3d β = 3.3, λ = 32 rows differ only in m) share one run.
 //!
 //! Resumable: a system whose `system.json` exists is done and skipped; a jam that was stopped
 //! continues from its checkpoint. Each system's folder is complete the moment its
@@ -420,23 +424,53 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         "--max-particles {}: a system needs at least 100 particles",
         args.max_particles
     );
-    let systems = if args.quick {
-        quick_systems()?
+    // (system to run, or the smallest N it would need where that exceeds --max-particles)
+    let plan: Vec<Result<System, (PaperRow, usize)>> = if args.quick {
+        quick_systems()?.into_iter().map(Ok).collect()
     } else {
         TABLE1
             .iter()
-            .map(|r| System::from_paper(r, args.max_particles))
+            .map(|r| {
+                let s = System::from_paper(r, args.max_particles)?;
+                Ok(if s.n > args.max_particles {
+                    Err((*r, s.n))
+                } else {
+                    Ok(s)
+                })
+            })
             .collect::<anyhow::Result<_>>()?
     };
     std::fs::create_dir_all(&args.output)
         .with_context(|| format!("cannot create {}", args.output.display()))?;
-    let mut results = Vec::new();
-    for (k, s) in systems.iter().enumerate() {
+    let mut entries = Vec::new();
+    for (k, s) in plan.iter().enumerate() {
+        let s = match s {
+            Ok(s) => s,
+            Err((paper, n_min)) => {
+                eprintln!(
+                    "[{}/{}] {}d β = {} λ = {}: not run (one large particle at λ needs N = \
+                     {n_min} > --max-particles {})",
+                    k + 1,
+                    plan.len(),
+                    paper.d,
+                    paper.beta,
+                    paper.lambda,
+                    args.max_particles
+                );
+                entries.push(Entry::OutOfReach {
+                    paper: *paper,
+                    n_min: *n_min,
+                    max_particles: args.max_particles,
+                });
+                write_tables(&args.output, &entries)?;
+                continue;
+            }
+        };
         let dir = args.output.join(s.name());
         let tag = format!(
             "[{}/{}] {}d β = {} λ = {} N = {}",
             k + 1,
-            systems.len(),
+            plan.len(),
             s.d,
             s.beta,
             s.lambda,
@@ -447,17 +481,35 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             eprintln!("{tag}: done earlier ({})", done.display());
             let text = std::fs::read_to_string(&done)
                 .with_context(|| format!("cannot read {}", done.display()))?;
-            serde_json::from_str(&text).with_context(|| format!("{}", done.display()))?
+            let mut r: SystemResult =
+                serde_json::from_str(&text).with_context(|| format!("{}", done.display()))?;
+            // two rows of Table 1 reduced to the same system share its folder, not their
+            // paper values
+            r.system.paper = s.paper;
+            r
         } else {
             let r = run_system(s, &dir, args.threads, &tag)
                 .with_context(|| format!("system {}", s.name()))?;
             crate::output::write_json(&done, &r)?;
             r
         };
-        results.push(r);
+        entries.push(Entry::Done(Box::new(r)));
         // the table grows with every system, so a stopped run leaves the rows it finished
-        write_tables(&args.output, &results)?;
+        write_tables(&args.output, &entries)?;
     }
+    let results: Vec<SystemResult> = entries
+        .into_iter()
+        .filter_map(|e| match e {
+            Entry::Done(r) => Some(*r),
+            Entry::OutOfReach { .. } => None,
+        })
+        .collect();
+    // the same system twice (two reduced rows) is one curve in the figures
+    let mut seen = std::collections::HashSet::new();
+    let results: Vec<SystemResult> = results
+        .into_iter()
+        .filter(|r| seen.insert(r.system.name()))
+        .collect();
     figures(&args.output, &results)?;
     eprintln!("table in {}", args.output.join("table1.csv").display());
     print!(
@@ -593,20 +645,52 @@ fn run_system(s: &System, dir: &Path, threads: usize, tag: &str) -> anyhow::Resu
     })
 }
 
-/// `systems.csv`: each system's size choice, fits and the paper's values beside ours.
+/// A row of Table 1 as this run leaves it.
+enum Entry {
+    Done(Box<SystemResult>),
+    /// One large particle at the paper's λ needs `n_min` particles, more than allowed.
+    OutOfReach {
+        paper: PaperRow,
+        n_min: usize,
+        max_particles: usize,
+    },
+}
+
+/// A line of `table1.csv`: a system's row, or a row of Table 1 not run (measured columns empty,
+/// N the smallest count that keeps the paper's λ).
 #[derive(Serialize)]
+#[allow(non_snake_case)]
+struct TableLine {
+    d: usize,
+    beta: f64,
+    lambda: f64,
+    N: usize,
+    L_over_lambda_sigma: Option<f64>,
+    rho: Option<f64>,
+    rho_NR: Option<f64>,
+    phi_R: Option<f64>,
+    d_f: Option<f64>,
+    d_f_err: Option<f64>,
+    protocol: String,
+    wall_s: Option<f64>,
+}
+
+/// `systems.csv`: each system's size choice, fits and the paper's values beside ours.
+#[derive(Serialize, Default)]
 struct SystemLine {
     d: usize,
     beta: f64,
     lambda: f64,
     n: usize,
-    n_big: usize,
-    multiplier: f64,
+    n_big: Option<usize>,
+    multiplier: Option<f64>,
     paper_n: Option<usize>,
-    halted: bool,
-    evaluations: u64,
-    residual: f64,
-    z_nr: f64,
+    /// How this system relates to the paper's row (full N, fewer large particles, not run).
+    size: String,
+    halted: Option<bool>,
+    evaluations: Option<u64>,
+    residual: Option<f64>,
+    z_nr: Option<f64>,
     d_f_all: Option<f64>,
     d_f_all_err: Option<f64>,
     d_f_nr: Option<f64>,
@@ -621,38 +705,112 @@ struct SystemLine {
     paper_d_f_err: Option<f64>,
 }
 
-fn write_tables(out: &Path, results: &[SystemResult]) -> anyhow::Result<()> {
-    let rows: Vec<&TableRow> = results.iter().map(|r| &r.row).collect();
-    crate::output::write_csv(&out.join("table1.csv"), &rows)?;
-    let lines: Vec<SystemLine> = results
+impl SystemLine {
+    fn paper(mut self, p: Option<&PaperRow>) -> Self {
+        self.paper_n = p.map(|p| p.n);
+        self.paper_rho = p.map(|p| p.rho);
+        self.paper_rho_nr = p.map(|p| p.rho_nr);
+        self.paper_phi_r = p.map(|p| p.phi_r);
+        self.paper_d_f = p.and_then(|p| p.d_f);
+        self.paper_d_f_err = p.and_then(|p| p.d_f_err);
+        self
+    }
+}
+
+fn write_tables(out: &Path, entries: &[Entry]) -> anyhow::Result<()> {
+    let rows: Vec<TableLine> = entries
         .iter()
-        .map(|r| {
-            let p = r.system.paper.as_ref();
-            SystemLine {
-                d: r.system.d,
-                beta: r.system.beta,
-                lambda: r.system.lambda,
-                n: r.row.N,
-                n_big: r.system.n_big,
-                multiplier: r.system.multiplier,
-                paper_n: p.map(|p| p.n),
-                halted: r.halted,
-                evaluations: r.evaluations,
-                residual: r.residual,
-                z_nr: r.z_nr,
-                d_f_all: r.fit_all.d_f,
-                d_f_all_err: r.fit_all.d_f_err,
-                d_f_nr: r.fit_nr.d_f,
-                d_f_nr_err: r.fit_nr.d_f_err,
-                d_f_auto: r.fit_auto.d_f,
-                d_f_auto_err: r.fit_auto.d_f_err,
-                auto_refusal: r.fit_auto.refusal.clone(),
-                paper_rho: p.map(|p| p.rho),
-                paper_rho_nr: p.map(|p| p.rho_nr),
-                paper_phi_r: p.map(|p| p.phi_r),
-                paper_d_f: p.and_then(|p| p.d_f),
-                paper_d_f_err: p.and_then(|p| p.d_f_err),
+        .map(|e| match e {
+            Entry::Done(r) => {
+                let t = &r.row;
+                TableLine {
+                    d: t.d,
+                    beta: t.beta,
+                    lambda: t.lambda,
+                    N: t.N,
+                    L_over_lambda_sigma: Some(t.L_over_lambda_sigma),
+                    rho: Some(t.rho),
+                    rho_NR: Some(t.rho_NR),
+                    phi_R: Some(t.phi_R),
+                    d_f: t.d_f,
+                    d_f_err: t.d_f_err,
+                    protocol: t.protocol.clone(),
+                    wall_s: Some(t.wall_s),
+                }
             }
+            Entry::OutOfReach { paper, n_min, .. } => TableLine {
+                d: paper.d,
+                beta: paper.beta,
+                lambda: paper.lambda,
+                N: *n_min,
+                L_over_lambda_sigma: None,
+                rho: None,
+                rho_NR: None,
+                phi_R: None,
+                d_f: None,
+                d_f_err: None,
+                protocol: "not run".into(),
+                wall_s: None,
+            },
+        })
+        .collect();
+    crate::output::write_csv(&out.join("table1.csv"), &rows)?;
+    let lines: Vec<SystemLine> = entries
+        .iter()
+        .map(|e| match e {
+            Entry::Done(r) => {
+                let p = r.system.paper.as_ref();
+                let size = match p {
+                    None => "reduced system".to_string(),
+                    Some(p) if r.row.N == p.n => "the paper's N".to_string(),
+                    Some(p) => format!(
+                        "the paper's λ with n_big = {} (m = {}) against the paper's {} (m = {})",
+                        r.system.n_big,
+                        r.system.multiplier,
+                        crate::psd::default_n_big(p.d),
+                        p.multiplier
+                    ),
+                };
+                SystemLine {
+                    d: r.system.d,
+                    beta: r.system.beta,
+                    lambda: r.system.lambda,
+                    n: r.row.N,
+                    n_big: Some(r.system.n_big),
+                    multiplier: Some(r.system.multiplier),
+                    size,
+                    halted: Some(r.halted),
+                    evaluations: Some(r.evaluations),
+                    residual: Some(r.residual),
+                    z_nr: Some(r.z_nr),
+                    d_f_all: r.fit_all.d_f,
+                    d_f_all_err: r.fit_all.d_f_err,
+                    d_f_nr: r.fit_nr.d_f,
+                    d_f_nr_err: r.fit_nr.d_f_err,
+                    d_f_auto: r.fit_auto.d_f,
+                    d_f_auto_err: r.fit_auto.d_f_err,
+                    auto_refusal: r.fit_auto.refusal.clone(),
+                    ..SystemLine::default()
+                }
+                .paper(p)
+            }
+            Entry::OutOfReach {
+                paper,
+                n_min,
+                max_particles,
+            } => SystemLine {
+                d: paper.d,
+                beta: paper.beta,
+                lambda: paper.lambda,
+                n: *n_min,
+                size: format!(
+                    "not run: one large particle at λ = {} needs N = {n_min} > --max-particles \
+                     {max_particles}",
+                    paper.lambda
+                ),
+                ..SystemLine::default()
+            }
+            .paper(Some(paper)),
         })
         .collect();
     crate::output::write_csv(&out.join("systems.csv"), &lines)?;
