@@ -122,7 +122,10 @@ fn full_reproduction_states_the_rows_out_of_reach() {
     assert_eq!(rows.len(), paper.len());
     for (r, p) in rows.iter().zip(&paper) {
         assert_eq!(r[10], "not run", "{r:?}");
-        assert!(r[5].is_empty() && r[6].is_empty() && r[7].is_empty(), "{r:?}");
+        assert!(
+            r[5].is_empty() && r[6].is_empty() && r[7].is_empty(),
+            "{r:?}"
+        );
         let n_min: f64 = r[3].parse().unwrap();
         let n_big = powerjam::psd::default_n_big(p.d);
         let share = p.multiplier * n_big as f64;
@@ -136,5 +139,7 @@ fn full_reproduction_states_the_rows_out_of_reach() {
     assert_eq!(err.matches("not run").count(), paper.len(), "{err}");
     let (head, srows) = table(&out.join("systems.csv"));
     let size = head.iter().position(|h| h == "size").unwrap();
-    assert!(srows.iter().all(|s| s[size].contains("--max-particles 100")));
+    assert!(srows
+        .iter()
+        .all(|s| s[size].contains("--max-particles 100")));
 }
