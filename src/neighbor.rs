@@ -384,8 +384,7 @@ impl<const D: usize> NeighborList<D> {
     /// cell deformed to matrix `h`, before the list may miss a contact (half of the skin left
     /// once the strain term of the module docs is paid); 0 when nothing is left.
     pub fn allowed_displacement(&self, h: &Matrix<D>) -> f64 {
-        let a = h * self.ref_h_inv;
-        let strain = (a - Matrix::<D>::identity()).norm();
+        let strain = strain_bound(&(h * self.ref_h_inv));
         (0.5 * (self.settings.skin - strain * (self.dmax + self.settings.skin))).max(0.0)
     }
 
@@ -436,7 +435,7 @@ impl<const D: usize> NeighborList<D> {
             return true;
         }
         let a = cell.h() * self.ref_h_inv;
-        let strain = (a - Matrix::<D>::identity()).norm();
+        let strain = strain_bound(&a);
         let budget = self.settings.skin - strain * (self.dmax + self.settings.skin);
         if budget <= 0.0 {
             return !positions.is_empty();
@@ -453,6 +452,22 @@ impl<const D: usize> NeighborList<D> {
                 cell.minimum_image(&(r - affine)).norm_squared() > limit
             })
     }
+}
+
+/// An upper bound on `‖A − I‖₂`, the most the affine map `A` stretches or shrinks any
+/// separation (relative to its length). The bound of the module docs needs the operator norm; the
+/// Frobenius norm overstates it by √d for the isotropic strain of a compression, while
+/// `√(‖M‖₁ ‖M‖∞) ≥ ‖M‖₂` is exact for a diagonal strain of equal entries and never above the
+/// Frobenius norm by more than a factor √d; the smaller of the two is taken.
+fn strain_bound<const D: usize>(a: &Matrix<D>) -> f64 {
+    let m = a - Matrix::<D>::identity();
+    let col = (0..D)
+        .map(|c| (0..D).map(|r| m[(r, c)].abs()).sum::<f64>())
+        .fold(0.0, f64::max);
+    let row = (0..D)
+        .map(|r| (0..D).map(|c| m[(r, c)].abs()).sum::<f64>())
+        .fold(0.0, f64::max);
+    (col * row).sqrt().min(m.norm())
 }
 
 /// Refuses a skin or collection ratio that cannot make a list, and counts beyond `u32`.
@@ -661,6 +676,23 @@ mod tests {
     use crate::psd::PowerLaw;
     use rand::{Rng, SeedableRng};
     use std::collections::BTreeSet;
+
+    /// The rebuild test is rigorous only if the strain bound is at least the operator norm: checked
+    /// against the SVD on random strains, and exact for an isotropic compression.
+    #[test]
+    fn strain_bound_covers_the_operator_norm() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        for _ in 0..2000 {
+            let m = Matrix::<3>::from_fn(|_, _| rng.random_range(-0.01..0.01));
+            let a = Matrix::<3>::identity() + m;
+            let exact = m.singular_values().max();
+            let b = strain_bound(&a);
+            assert!(b >= exact * (1.0 - 1e-12), "{b} < {exact}");
+            assert!(b <= m.norm() * (1.0 + 1e-12));
+        }
+        let iso = Matrix::<2>::identity() * 0.99;
+        assert!((strain_bound(&iso) - 0.01).abs() < 1e-15);
+    }
 
     fn random_system<const D: usize>(
         seed: u64,

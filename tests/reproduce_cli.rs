@@ -78,6 +78,8 @@ fn quick_reproduction_writes_the_paper_columns_and_resumes() {
         "sq_3d_nr.png",
         "collapse_3d.png",
         "collapse_3d.csv",
+        "df_beta_2d.png",
+        "df_beta_3d.png",
     ] {
         assert!(out.join(f).is_file(), "{f}");
     }

@@ -7,7 +7,8 @@
 //! contacts and rattlers, computes S(q) of all particles and of the non-rattlers, and fits d_f
 //! over the paper's window (1.5·2π/λ ≤ q ≤ 1: the fractal regime spans 2π/λ ≲ q < 1) and with
 //! the automatic window search. Then the S(q) sets of each dimension are drawn, the 3d curves
-//! are collapsed by q* = α q onto the steepest β, and `table1.csv` is written.
+//! are collapsed by q* = α q onto the steepest β, d_f is drawn against β beside Table 1's
+//! (`df_beta_{2,3}d.png`), and `table1.csv` is written.
 //!
 //! `table1.csv` has the paper's columns; `d_f` is the window fit of all particles where the
 //! automatic search finds a fractal regime, and empty where it refuses (as the paper leaves
@@ -698,6 +699,12 @@ struct SystemLine {
     d_f_auto: Option<f64>,
     d_f_auto_err: Option<f64>,
     auto_refusal: Option<String>,
+    /// Geometric mean of S_NR/S_all over the bins of the paper's window (1.5·2π/λ ≤ q ≤ 1),
+    /// each S normalised by its own particle count: the "downwards shift" of the rattler-free
+    /// curve, beside `n_nr_over_n`.
+    nr_shift: Option<f64>,
+    /// N_NR/N = 1 − φ_R.
+    n_nr_over_n: Option<f64>,
     paper_rho: Option<f64>,
     paper_rho_nr: Option<f64>,
     paper_phi_r: Option<f64>,
@@ -790,6 +797,8 @@ fn write_tables(out: &Path, entries: &[Entry]) -> anyhow::Result<()> {
                     d_f_auto: r.fit_auto.d_f,
                     d_f_auto_err: r.fit_auto.d_f_err,
                     auto_refusal: r.fit_auto.refusal.clone(),
+                    nr_shift: nr_shift(&out.join(r.system.name()), r.system.lambda),
+                    n_nr_over_n: Some(1.0 - r.row.phi_R),
                     ..SystemLine::default()
                 }
                 .paper(p)
@@ -815,6 +824,25 @@ fn write_tables(out: &Path, entries: &[Entry]) -> anyhow::Result<()> {
         .collect();
     crate::output::write_csv(&out.join("systems.csv"), &lines)?;
     Ok(())
+}
+
+/// The geometric mean of `S_NR/S_all` over the bins both tables of `dir` share inside the
+/// paper's window 1.5·2π/λ ≤ q ≤ 1 (None when a table is missing or no bin is shared).
+fn nr_shift(dir: &Path, lambda: f64) -> Option<f64> {
+    let all = Curve::read_csv(&dir.join("sq_all.csv")).ok()?;
+    let nr = Curve::read_csv(&dir.join("sq_nr.csv")).ok()?;
+    let (lo, hi) = (1.5 * std::f64::consts::TAU / lambda, 1.0);
+    let logs: Vec<f64> = all
+        .q
+        .iter()
+        .zip(&all.s)
+        .filter(|(&q, &s)| (lo..=hi).contains(&q) && s > 0.0)
+        .filter_map(|(&q, &s)| {
+            let j = nr.q.iter().position(|&x| (x / q - 1.0).abs() < 1e-9)?;
+            (nr.s[j] > 0.0).then(|| (nr.s[j] / s).ln())
+        })
+        .collect();
+    (!logs.is_empty()).then(|| (logs.iter().sum::<f64>() / logs.len() as f64).exp())
 }
 
 /// The S(q) set of each dimension (with and without rattlers) and the collapse of the 3d
@@ -845,6 +873,9 @@ fn figures(out: &Path, results: &[SystemResult]) -> anyhow::Result<()> {
                 .save(&out.join(format!("sq_{d}d_{which}.png")))?;
         }
     }
+    for d in [2, 3] {
+        df_against_beta(d, results).save(&out.join(format!("df_beta_{d}d.png")))?;
+    }
     let mut three: Vec<&SystemResult> = results.iter().filter(|r| r.system.d == 3).collect();
     if three.len() >= 2 {
         three.sort_by(|a, b| b.system.beta.total_cmp(&a.system.beta));
@@ -870,4 +901,37 @@ fn figures(out: &Path, results: &[SystemResult]) -> anyhow::Result<()> {
         })?;
     }
     Ok(())
+}
+
+/// d_f against β in dimension `d`: ours where a fractal regime was found (the window fit of all
+/// particles, as in `table1.csv`) beside every Table 1 value, so that the paper's trend shows
+/// where this run has no system.
+fn df_against_beta(d: usize, results: &[SystemResult]) -> crate::plot::Chart {
+    use crate::plot::{Chart, Series, Style};
+    let mut chart = Chart::new(format!("fractal dimension, {d}d"), "β", "d_f");
+    let series = |label: &str, pts: Vec<(f64, f64, f64)>, color: usize| {
+        Series::new(
+            label,
+            pts.iter().map(|p| p.0).collect(),
+            pts.iter().map(|p| p.1).collect(),
+            Style::Points,
+        )
+        .with_err(pts.iter().map(|p| p.2).collect())
+        .with_color(color)
+    };
+    let paper: Vec<(f64, f64, f64)> = TABLE1
+        .iter()
+        .filter(|r| r.d == d)
+        .filter_map(|r| Some((r.beta, r.d_f?, r.d_f_err?)))
+        .collect();
+    chart.push(series("Monti et al., Table 1", paper, 1));
+    let ours: Vec<(f64, f64, f64)> = results
+        .iter()
+        .filter(|r| r.system.d == d)
+        .filter_map(|r| Some((r.system.beta, r.row.d_f?, r.row.d_f_err?)))
+        .collect();
+    if !ours.is_empty() {
+        chart.push(series("powerjam (reduced N)", ours, 0));
+    }
+    chart
 }
