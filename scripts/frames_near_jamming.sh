@@ -28,17 +28,21 @@ if [ ! -f "$W/jam/summary.json" ]; then
   # the thermo table and the dump share their steps, so each frame's ρ is read from the table
   resume=(); [ -f "$W/jam/checkpoint.bin" ] && resume=(--resume)
   "$P" jam "$W/init.data" --threads 1 --dump-every "$EVERY" --thermo-every "$EVERY" \
-    -o "$W/jam" "${resume[@]}"
+    --max-steps 20000000 -o "$W/jam" "${resume[@]}"
 fi
 # frames: the jammed one and three spread over ρ ≥ 0.99 ρ_J (the thermo rows at dump steps)
 python3 - "$W/jam" "$R/frames.csv" "$EVERY" <<'EOF'
 import csv, json, sys
 jam, out, every = sys.argv[1], sys.argv[2], int(sys.argv[3])
 rho_j = json.load(open(f"{jam}/summary.json"))["rho"]
+summary = json.load(open(f"{jam}/summary.json"))
+if not summary["halted"]:
+    sys.exit(f"{jam}: the jam did not reach its halt; continue it (the script resumes)")
+# the packing fraction is the thermo table's v_phi (LAMMPS's name in the decks)
 rows = [r for r in csv.DictReader(open(f"{jam}/thermo.csv")) if int(r["Step"]) % every == 0]
 steps = [int(r["Step"]) for r in rows]
-near = [(k, s, float(r["rho"])) for k, (s, r) in enumerate(zip(steps, rows))
-        if float(r["rho"]) >= 0.99 * rho_j]
+near = [(k, s, float(r["v_phi"])) for k, (s, r) in enumerate(zip(steps, rows))
+        if float(r["v_phi"]) >= 0.99 * rho_j]
 if len(near) < 4:
     sys.exit(f"only {len(near)} dumped frames within 1 % of ρ_J = {rho_j}: lower EVERY")
 first = near[0]
