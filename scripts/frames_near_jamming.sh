@@ -45,11 +45,14 @@ near = [(k, s, float(r["v_phi"])) for k, (s, r) in enumerate(zip(steps, rows))
         if float(r["v_phi"]) >= 0.99 * rho_j]
 if len(near) < 4:
     sys.exit(f"only {len(near)} dumped frames within 1 % of ρ_J = {rho_j}: lower EVERY")
-first = near[0]
-# three earlier frames: the first one within 1 %, and two spread between it and the end
-picks = [first, near[len(near) // 3], near[2 * len(near) // 3]]
+# three earlier frames spread over the last 1 %: those nearest 1 %, 0.5 % and 0.2 % below ρ_J
+picks = []
+for below in (0.01, 0.005, 0.002):
+    pick = min(near, key=lambda f: abs(f[2] / rho_j - (1 - below)))
+    if pick not in picks:
+        picks.append(pick)
 with open(out, "w", newline="") as f:
-    w = csv.writer(f)
+    w = csv.writer(f, lineterminator="\n")
     w.writerow(["frame", "step", "rho", "rho_over_rho_j", "which"])
     for k, s, rho in picks:
         w.writerow([k, s, rho, rho / rho_j, "approach"])
@@ -76,5 +79,35 @@ done < "$R/frames.csv"
 [ -f "$R/sq_jammed_nr.csv" ] || "$P" sq "$W/rattlers.dump" --exclude-rattlers \
   --bins-per-decade 20 -o "$R/sq_jammed_nr.csv"
 files+=("$R/sq_jammed_nr.csv"); labels+=(--label "jammed, non-rattlers (NR)")
-"$P" plot sq "${files[@]}" "${labels[@]}" --lambda 10 -o "$R/sq_frames.png"
-cat "$R/frames.csv"
+"$P" plot sq "${files[@]}" "${labels[@]}" --no-fit \
+  --title "S(q) within 1 % of jamming: 3d β = 3.3, λ = 10" -o "$R/sq_frames.png"
+# each curve against the jammed one: the rms of ln(S/S_jammed) over the bins below q = 1 (the
+# plateau and the power law) and around the first peaks (1 < q < 10), beside the jammed curve's
+# own relative error below q = 1
+python3 - "$R" "${files[@]}" <<'EOF'
+import csv, math, sys
+out, files = sys.argv[1], sys.argv[2:]
+# bins are matched by their upper edge (log-spaced on a fixed grid); their mean |q| moves with
+# the cell from frame to frame
+def load(f):
+    return {f"{float(r['q_hi']):.6e}": (float(r["S"]), float(r["S_err"]) if r["S_err"] else None)
+            for r in csv.DictReader(open(f))}
+ref = load(f"{out}/sq_jammed.csv")
+with open(f"{out}/frames_compare.csv", "w", newline="") as fh:
+    w = csv.writer(fh, lineterminator="\n")
+    w.writerow(["table", "rms_ln_ratio_q_below_1", "rms_ln_ratio_q_1_to_10",
+                "jammed_rel_err_q_below_1"])
+    for f in files:
+        cur = load(f)
+        lo, hi, err = [], [], []
+        for q, (s0, e0) in ref.items():
+            if q not in cur or s0 <= 0 or cur[q][0] <= 0:
+                continue
+            d = math.log(cur[q][0] / s0) ** 2
+            (lo if float(q) < 1 else hi).append(d)
+            if float(q) < 1 and e0:
+                err.append((e0 / s0) ** 2)
+        rms = lambda v: math.sqrt(sum(v) / len(v)) if v else float("nan")
+        w.writerow([f.split("/")[-1], f"{rms(lo):.4f}", f"{rms(hi):.4f}", f"{rms(err):.4f}"])
+EOF
+cat "$R/frames.csv" "$R/frames_compare.csv"
