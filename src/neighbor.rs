@@ -105,6 +105,8 @@ struct BinGrid<const D: usize> {
 
 /// Cap on bins per collection (memory bound); fewer, fuller bins stay correct.
 const MAX_BINS: usize = 1 << 26;
+/// Cap on bins per member of a collection.
+const BINS_PER_MEMBER: usize = 2;
 
 impl<const D: usize> BinGrid<D> {
     fn new(
@@ -118,9 +120,14 @@ impl<const D: usize> BinGrid<D> {
         for a in 0..D {
             n[a] = ((widths[a] / bin_extent).floor() as usize).max(1);
         }
-        while n.iter().product::<usize>() > MAX_BINS {
+        // a sparse collection (the few small particles of a broad packing, spread over a cell
+        // sized by the large ones) gets bins as wide as its members' spacing, not its cut-off:
+        // the bins, which every build allocates and scans, stay in proportion to the members
+        let cap = MAX_BINS.min(BINS_PER_MEMBER * members.len().max(1));
+        while n.iter().product::<usize>() > cap {
+            let f = (cap as f64 / n.iter().product::<usize>() as f64).powf(1.0 / D as f64);
             for v in n.iter_mut() {
-                *v = (*v / 2).max(1);
+                *v = ((*v as f64 * f).floor() as usize).clamp(1, (*v - 1).max(1));
             }
         }
         let nbins: usize = n.iter().product();
