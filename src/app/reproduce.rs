@@ -846,7 +846,7 @@ fn nr_shift(dir: &Path, lambda: f64) -> Option<f64> {
 }
 
 /// The S(q) set of each dimension (with and without rattlers) and the collapse of the 3d
-/// non-rattler curves onto the steepest β (the paper's reference, α = 1 for β = 3.8).
+/// curves of all particles onto the steepest β (the paper's reference, α = 1 for β = 3.8).
 fn figures(out: &Path, results: &[SystemResult]) -> anyhow::Result<()> {
     for d in [2, 3] {
         let mine: Vec<&SystemResult> = results.iter().filter(|r| r.system.d == d).collect();
@@ -879,15 +879,16 @@ fn figures(out: &Path, results: &[SystemResult]) -> anyhow::Result<()> {
     let mut three: Vec<&SystemResult> = results.iter().filter(|r| r.system.d == 3).collect();
     if three.len() >= 2 {
         three.sort_by(|a, b| b.system.beta.total_cmp(&a.system.beta));
+        // the paper collapses the S(q) of all particles (its Fig. 3)
         let files: Vec<PathBuf> = three
             .iter()
-            .map(|r| out.join(r.system.name()).join("sq_nr.csv"))
+            .map(|r| out.join(r.system.name()).join("sq_all.csv"))
             .collect();
         let label = three
             .iter()
             .map(|r| format!("β = {}, λ = {}", r.system.beta, r.system.lambda))
             .collect();
-        crate::app::collapse::run(crate::app::collapse::Args {
+        let collapsed = crate::app::collapse::run(crate::app::collapse::Args {
             files,
             reference: None,
             label,
@@ -898,7 +899,33 @@ fn figures(out: &Path, results: &[SystemResult]) -> anyhow::Result<()> {
             output: Some(out.join("collapse_3d.png")),
             csv: Some(out.join("collapse_3d.csv")),
             json: false,
-        })?;
+        });
+        // a refused collapse is a result: its reason replaces the figure, which would be stale
+        let note = out.join("collapse_3d.txt");
+        match collapsed {
+            Ok(()) => {
+                if note.is_file() {
+                    std::fs::remove_file(&note)
+                        .with_context(|| format!("cannot remove {}", note.display()))?;
+                }
+            }
+            Err(e) => {
+                eprintln!("collapse of the 3d curves refused: {e:#}");
+                for stale in ["collapse_3d.png", "collapse_3d.csv"] {
+                    let f = out.join(stale);
+                    if f.is_file() {
+                        std::fs::remove_file(&f)
+                            .with_context(|| format!("cannot remove {}", f.display()))?;
+                    }
+                }
+                crate::output::write_atomic(&note, |w| {
+                    std::io::Write::write_all(
+                        w,
+                        format!("collapse of the 3d S(q) curves refused: {e:#}\n").as_bytes(),
+                    )
+                })?;
+            }
+        }
     }
     Ok(())
 }
@@ -909,6 +936,8 @@ fn figures(out: &Path, results: &[SystemResult]) -> anyhow::Result<()> {
 fn df_against_beta(d: usize, results: &[SystemResult]) -> crate::plot::Chart {
     use crate::plot::{Chart, Series, Style};
     let mut chart = Chart::new(format!("fractal dimension, {d}d"), "β", "d_f");
+    // d_f rises with β: the lower right corner is free
+    chart.legend_lower = true;
     let series = |label: &str, pts: Vec<(f64, f64, f64)>, color: usize| {
         Series::new(
             label,

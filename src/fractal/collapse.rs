@@ -244,6 +244,19 @@ pub fn collapse_alpha(
             opts.min_overlap
         ))
     })?;
+    // a best α on the edge of the search is the search's limit, not a collapse
+    let edge = 1e-3 * (a1 - a0);
+    if a - a0 < edge || a1 - a < edge {
+        return Err(Error::Param(format!(
+            "{}: the best α ({:.4}) is at the edge of the search interval [{}, {}]: the curve does \
+             not collapse onto the reference inside it (widen --alpha-min/max if a collapse is \
+             expected there; a curve without the reference's shape, e.g. noise, has none)",
+            curve.label_or("curve"),
+            a.exp(),
+            opts.alpha_min,
+            opts.alpha_max
+        )));
+    }
     let (chi2, _, m, r2) = obj.eval(a, &all);
     let chi2_red = if m > 1 {
         chi2 / (m - 1) as f64
@@ -302,6 +315,25 @@ mod tests {
     fn paper_like(q: f64) -> f64 {
         let xi = 20.0;
         1.0 + 300.0 / (1.0 + (q * xi).powi(2)) + 0.6 * (-(q - 6.0).powi(2) / 0.8).exp()
+    }
+
+    /// A curve whose shift lies outside the search interval is refused, not reported at the edge.
+    #[test]
+    fn alpha_beyond_the_search_interval_is_refused() {
+        let qr = log_grid(0.01, 10.0, 150);
+        let sr: Vec<f64> = qr.iter().map(|&v| paper_like(v)).collect();
+        let reference = noisy(&qr, &sr, 20).with_label("β = 3.8");
+        let q = log_grid(0.002, 8.0, 130);
+        let s: Vec<f64> = q.iter().map(|&v| paper_like(20.0 * v)).collect();
+        let c = noisy(&q, &s, 41).with_label("α = 20");
+        let e = collapse_alpha(&reference, &c, &CollapseOptions::default()).unwrap_err();
+        assert!(e.to_string().contains("edge of the search interval"), "{e}");
+        let wide = CollapseOptions {
+            alpha_max: 40.0,
+            ..CollapseOptions::default()
+        };
+        let f = collapse_alpha(&reference, &c, &wide).unwrap();
+        assert!((f.alpha / 20.0 - 1.0).abs() < 0.05, "{}", f.alpha);
     }
 
     #[test]

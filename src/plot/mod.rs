@@ -77,6 +77,8 @@ pub struct Chart {
     /// Vertical lines with a label (e.g. an instability edge).
     pub vlines: Vec<(f64, String)>,
     pub size: (u32, u32),
+    /// The legend in the lower right corner instead of the upper right (for data that rise).
+    pub legend_lower: bool,
 }
 
 impl Chart {
@@ -95,6 +97,7 @@ impl Chart {
             bands: Vec::new(),
             vlines: Vec::new(),
             size: (900, 650),
+            legend_lower: false,
         }
     }
     pub fn log_log(mut self) -> Self {
@@ -317,7 +320,11 @@ impl Chart {
                 }
                 chart
                     .configure_series_labels()
-                    .position(SeriesLabelPosition::UpperRight)
+                    .position(if self.legend_lower {
+                        SeriesLabelPosition::LowerRight
+                    } else {
+                        SeriesLabelPosition::UpperRight
+                    })
                     .background_style(WHITE.mix(0.85))
                     .border_style(BLACK)
                     .label_font(("sans-serif", 14))
