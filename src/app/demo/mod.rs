@@ -124,7 +124,7 @@ pub fn scenes(quick: bool) -> Vec<Scene> {
                 quick_note,
             ),
             scene(
-                "3d-quick", 3, 3.3, 3.0, 4, 0.3, 60_000, 0.3, None, quick_note,
+                "3d-quick", 3, 3.3, 3.0, 4, 0.3, 150_000, 0.3, None, quick_note,
             ),
         ];
     }
