@@ -34,10 +34,10 @@ fi
 python3 - "$W/jam" "$R/frames.csv" "$EVERY" <<'EOF'
 import csv, json, sys
 jam, out, every = sys.argv[1], sys.argv[2], int(sys.argv[3])
-rho_j = json.load(open(f"{jam}/summary.json"))["rho"]
 summary = json.load(open(f"{jam}/summary.json"))
 if not summary["halted"]:
     sys.exit(f"{jam}: the jam did not reach its halt; continue it (the script resumes)")
+rho_j = summary["rho"]
 # the packing fraction is the thermo table's v_phi (LAMMPS's name in the decks)
 rows = [r for r in csv.DictReader(open(f"{jam}/thermo.csv")) if int(r["Step"]) % every == 0]
 steps = [int(r["Step"]) for r in rows]

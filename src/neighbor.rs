@@ -391,8 +391,13 @@ impl<const D: usize> NeighborList<D> {
     /// cell deformed to matrix `h`, before the list may miss a contact (half of the skin left
     /// once the strain term of the module docs is paid); 0 when nothing is left.
     pub fn allowed_displacement(&self, h: &Matrix<D>) -> f64 {
-        let strain = strain_bound(&(h * self.ref_h_inv));
-        (0.5 * (self.settings.skin - strain * (self.dmax + self.settings.skin))).max(0.0)
+        (0.5 * self.skin_budget(&(h * self.ref_h_inv))).max(0.0)
+    }
+
+    /// What the strain term of the module docs leaves of the skin for twice the largest
+    /// displacement, for the affine map `a` of the box since the build (negative: nothing).
+    fn skin_budget(&self, a: &Matrix<D>) -> f64 {
+        self.settings.skin - strain_bound(a) * (self.dmax + self.settings.skin)
     }
 
     /// Neighbors `j` of particle `i` listed with `i` (each pair appears under one member only).
@@ -442,8 +447,7 @@ impl<const D: usize> NeighborList<D> {
             return true;
         }
         let a = cell.h() * self.ref_h_inv;
-        let strain = strain_bound(&a);
-        let budget = self.settings.skin - strain * (self.dmax + self.settings.skin);
+        let budget = self.skin_budget(&a);
         if budget <= 0.0 {
             return !positions.is_empty();
         }

@@ -27,6 +27,7 @@
 //! continues from its checkpoint. Each system's folder is complete the moment its
 //! `system.json` appears, so the results can be committed system by system.
 
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -902,29 +903,22 @@ fn figures(out: &Path, results: &[SystemResult]) -> anyhow::Result<()> {
         });
         // a refused collapse is a result: its reason replaces the figure, which would be stale
         let note = out.join("collapse_3d.txt");
-        match collapsed {
-            Ok(()) => {
-                if note.is_file() {
-                    std::fs::remove_file(&note)
-                        .with_context(|| format!("cannot remove {}", note.display()))?;
-                }
-            }
-            Err(e) => {
-                eprintln!("collapse of the 3d curves refused: {e:#}");
-                for stale in ["collapse_3d.png", "collapse_3d.csv"] {
-                    let f = out.join(stale);
-                    if f.is_file() {
-                        std::fs::remove_file(&f)
-                            .with_context(|| format!("cannot remove {}", f.display()))?;
-                    }
-                }
-                crate::output::write_atomic(&note, |w| {
-                    std::io::Write::write_all(
-                        w,
-                        format!("collapse of the 3d S(q) curves refused: {e:#}\n").as_bytes(),
-                    )
-                })?;
-            }
+        let stale: &[&str] = match &collapsed {
+            Ok(()) => &["collapse_3d.txt"],
+            Err(_) => &["collapse_3d.png", "collapse_3d.csv"],
+        };
+        for f in stale
+            .iter()
+            .map(|name| out.join(name))
+            .filter(|f| f.is_file())
+        {
+            std::fs::remove_file(&f).with_context(|| format!("cannot remove {}", f.display()))?;
+        }
+        if let Err(e) = collapsed {
+            eprintln!("collapse of the 3d curves refused: {e:#}");
+            crate::output::write_atomic(&note, |w| {
+                writeln!(w, "collapse of the 3d S(q) curves refused: {e:#}")
+            })?;
         }
     }
     Ok(())
