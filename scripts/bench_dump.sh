@@ -7,10 +7,11 @@
 # thread (RAYON_NUM_THREADS=1), then the %g file's gzip version, reporting MB/s of text and
 # peak memory against the arrays of one frame. pandas.read_csv (default and correctly rounded
 # `float_precision="round_trip"`) and OVITO's Python module read the same files in the same
-# run, for the ratios.
+# run, for the ratios: in alternating rounds, each ratio taken within its round.
 #
 #   scripts/bench_dump.sh            # N=1000000
 #   N=200000 scripts/bench_dump.sh   # smaller
+#   ROUNDS=9 scripts/bench_dump.sh   # more rounds (default REPEAT=5)
 #
 # Needs: lmp (LAMMPS) on PATH, python3 venv at .venv (pandas and ovito are installed into it
 # when missing; a peer that cannot be installed is reported as skipped).
@@ -42,81 +43,79 @@ gzip -6 -k "$WORK/dump.g"
 ls -l "$WORK"/dump.g "$WORK"/dump.16g "$WORK"/dump.g.gz
 echo "load average: $(cut -d' ' -f1-3 /proc/loadavg), $(nproc) cores"
 
-echo "== powerjam"
-for f in g 16g; do
-  "$PJ" bench dump "$WORK/dump.$f" --repeat "$REPEAT" --json > "$WORK/pj.$f.json"
-  RAYON_NUM_THREADS=1 "$PJ" bench dump "$WORK/dump.$f" --repeat "$REPEAT" --json > "$WORK/pj1.$f.json"
-done
+echo "== powerjam and its peers, in alternating rounds"
 "$PJ" bench dump "$WORK/dump.g.gz" --repeat "$REPEAT" --json > "$WORK/pjgz.json"
-/usr/bin/time -v "$PJ" bench dump "$WORK/dump.16g" --repeat 1 2> "$WORK/time.txt" >/dev/null
+/usr/bin/time -v "$PJ" bench dump "$WORK/dump.16g" --repeat 1 --json 2> "$WORK/time.txt" > "$WORK/pjmem.json"
 grep -E "Maximum resident" "$WORK/time.txt"
-
-echo "== peers"
 if [ -x "$PY" ]; then
   "$PY" -c "import pandas" 2>/dev/null || "$PY" -m pip install --quiet pandas || true
   "$PY" -c "import ovito" 2>/dev/null || "$PY" -m pip install --quiet ovito || true
+else
+  PY=python3
 fi
-cat > "$WORK/peers.py" <<'PYEOF'
-import json, os, sys, time, warnings
-path = sys.argv[1]
-repeat = int(sys.argv[2])
-size = os.path.getsize(path)
-out = {}
-def best_of(f):
+# The machine's speed drifts by tens of percent over minutes, so each round measures every
+# reader once (best of 3 passes) back to back and the ratios are taken within the round; the
+# report gives their median and range over ROUNDS rounds.
+"$PY" - "$PJ" "$WORK" "${ROUNDS:-$REPEAT}" <<'PYEOF'
+import json, os, statistics, subprocess, sys, time, warnings
+pj, work, rounds = sys.argv[1], sys.argv[2], int(sys.argv[3])
+def best_of(f, n=3):
     best = 1e30
-    for _ in range(repeat):
+    for _ in range(n):
         t = time.perf_counter()
         f()
         best = min(best, time.perf_counter() - t)
-    return {"seconds": best, "mb_per_s": size / best / 1e6}
+    return best
+def powerjam(path, threads):
+    env = dict(os.environ)
+    if threads:
+        env["RAYON_NUM_THREADS"] = str(threads)
+    out = subprocess.run([pj, "bench", "dump", path, "--repeat", "3", "--json"], env=env,
+                         check=True, capture_output=True, text=True).stdout
+    return json.loads(out)["mb_per_s"]
+peers = {}
 try:
     import pandas as pd
     warnings.simplefilter("ignore")  # float_precision is deprecated in pandas 3 but still honoured
     for label, fp in [("pandas", None), ("pandas round_trip", "round_trip")]:
-        def read():
+        def read(path, fp=fp):
             df = pd.read_csv(path, skiprows=9, sep=" ", header=None,
-                             names=["id", "type", "x", "y", "z"], engine="c",
-                             float_precision=fp)
+                             names=["id", "type", "x", "y", "z"], engine="c", float_precision=fp)
             assert len(df) > 0
-        out[label] = {**best_of(read), "version": pd.__version__}
+        peers[label] = (read, pd.__version__)
 except Exception as e:  # a missing peer is reported, not fatal
-    out["pandas"] = {"skipped": repr(e)}
+    print(f"pandas: skipped ({e!r})")
 try:
     import ovito
     from ovito.io import import_file
-    def read():
+    def read_ovito(path):
         assert import_file(path).compute().particles.count > 0
-    out["ovito"] = {**best_of(read), "version": ovito.version_string}
+    peers["ovito"] = (read_ovito, ovito.version_string)
 except Exception as e:
-    out["ovito"] = {"skipped": repr(e)}
-print(json.dumps(out))
-PYEOF
-for f in g 16g; do
-  if [ -x "$PY" ]; then
-    "$PY" "$WORK/peers.py" "$WORK/dump.$f" "$REPEAT" > "$WORK/peers.$f.json"
-  else
-    echo '{"pandas": {"skipped": "no .venv"}, "ovito": {"skipped": "no .venv"}}' > "$WORK/peers.$f.json"
-  fi
-done
-
-python3 - "$WORK" <<'PYEOF'
-import json, sys, os
-w = sys.argv[1]
-load = lambda n: json.load(open(os.path.join(w, n)))
+    print(f"ovito: skipped ({e!r})")
 for f, label in [("g", "%g"), ("16g", "%.16g")]:
-    pj, pj1, peers = load(f"pj.{f}.json"), load(f"pj1.{f}.json"), load(f"peers.{f}.json")
-    print(f"-- {label}: {pj['text_bytes']/1e6:.1f} MB")
-    print(f"powerjam, all cores: {pj['mb_per_s']:.0f} MB/s wall ({pj['mb_per_cpu_s']:.0f} MB per CPU s)")
-    print(f"powerjam, one thread: {pj1['mb_per_s']:.0f} MB/s wall ({pj1['mb_per_cpu_s']:.0f} MB per CPU s)")
-    for name, r in peers.items():
-        if "skipped" in r:
-            print(f"{name}: skipped ({r['skipped']})")
-        else:
-            print(f"{name} {r['version']}: {r['mb_per_s']:.0f} MB/s; powerjam (all cores) is "
-                  f"{pj['mb_per_s']/r['mb_per_s']:.2f}x, one thread {pj1['mb_per_s']/r['mb_per_s']:.2f}x")
-gz = load("pjgz.json")
-print(f"-- powerjam gzip (%g): {gz['mb_per_s']:.0f} MB/s of text wall ({gz['file_bytes']/1e6:.1f} MB compressed)")
-pj = load("pj.16g.json")
-print(f"peak memory (%.16g, all cores): {pj['peak_rss_bytes']/1e6:.1f} MB = {pj['peak_over_frame_arrays']:.2f} x "
-      f"the {pj['frame_array_bytes']/1e6:.1f} MB of one frame's arrays")
+    path = os.path.join(work, f"dump.{f}")
+    size = os.path.getsize(path)
+    rows = {k: [] for k in ["powerjam, all cores", "powerjam, one thread", *peers]}
+    for _ in range(rounds):
+        rows["powerjam, all cores"].append(powerjam(path, None))
+        rows["powerjam, one thread"].append(powerjam(path, 1))
+        for name, (read, _) in peers.items():
+            rows[name].append(size / best_of(lambda: read(path)) / 1e6)
+    print(f"-- {label}: {size / 1e6:.1f} MB, {rounds} rounds (MB/s: median, min-max)")
+    pj_all = rows["powerjam, all cores"]
+    for name, v in rows.items():
+        line = f"{name}: {statistics.median(v):.0f} ({min(v):.0f}-{max(v):.0f})"
+        if name in peers:
+            r = [a / b for a, b in zip(pj_all, v)]
+            line += (f"; powerjam (all cores) / {name}, within each round: median "
+                     f"{statistics.median(r):.2f}x ({min(r):.2f}-{max(r):.2f})")
+        print(line)
+gz = json.load(open(os.path.join(work, "pjgz.json")))
+print(f"-- powerjam gzip (%g): {gz['mb_per_s']:.0f} MB/s of text wall "
+      f"({gz['file_bytes'] / 1e6:.1f} MB compressed)")
+m = json.load(open(os.path.join(work, "pjmem.json")))
+print(f"peak memory (%.16g, all cores): {m['peak_rss_bytes'] / 1e6:.1f} MB = "
+      f"{m['peak_over_frame_arrays']:.2f} x the {m['frame_array_bytes'] / 1e6:.1f} MB of one "
+      f"frame's arrays")
 PYEOF

@@ -196,7 +196,7 @@ fn next_item(s: &mut Stream, h: &Partial) -> Result<Option<(Item, Vec<String>, u
                 ),
             ));
         };
-        let line = &s.chunks.buf[a..b];
+        let line = &s.chunks.data()[a..b];
         if trim(line).is_empty() && h.seen.is_empty() {
             continue;
         }
@@ -282,7 +282,7 @@ impl Partial {
                 format!("the file ends after {}; expected its value", item.name()),
             ));
         };
-        let v = &s.chunks.buf[a..b];
+        let v = &s.chunks.data()[a..b];
         let bad = |what: &str| {
             Error::parse(
                 &s.path,
@@ -433,7 +433,7 @@ fn read_box(s: &mut Stream, line_no: u64, words: &[String]) -> Result<DumpBox> {
                 format!("the file ends after {k} of the 3 BOX BOUNDS lines"),
             ));
         };
-        let line = &s.chunks.buf[a..b];
+        let line = &s.chunks.data()[a..b];
         let want = if pre2009 { 0 } else { style };
         let what = match style {
             4 => "4 numbers (edge vector and origin component)",

@@ -2,7 +2,9 @@
 //! writer.
 //!
 //! Reading ([`DumpReader`], an iterator of [`Frame`]) goes one frame at a time through a
-//! reusable block buffer, so a file of any length costs the memory of one frame. It handles
+//! window of a few MiB (a plain file of 1 MiB or more is mapped and parsed in place, its pages
+//! released behind the parse; other sources are read into a reusable block buffer), so a file
+//! of any length costs the memory of one frame. It handles
 //! `ITEM: UNITS`, `ITEM: TIME`, `ITEM: TIMESTEP`, `ITEM: NUMBER OF ATOMS` (zero, and changing
 //! between frames), every form of `ITEM: BOX BOUNDS` (see [`bounds`]: orthogonal, restricted
 //! triclinic with its bounding box, general triclinic `abc origin`, pre-2009 without flags)

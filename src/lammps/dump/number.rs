@@ -111,6 +111,104 @@ const POW10: [f64; 23] = [
 /// when no number starts here.
 #[inline(always)]
 pub(super) fn parse_float_at(b: &[u8], p: usize) -> Option<(f64, usize)> {
+    if p + FIXED_AHEAD <= b.len() {
+        if let Some(r) = fixed_point(b, p) {
+            return Some(r);
+        }
+    }
+    general_float(b, p)
+}
+
+/// Bytes [`fixed_point`] and [`short_int`] may look at from a token's start.
+pub(super) const FIXED_AHEAD: usize = 26;
+
+/// Digit value of each byte of `w` (ASCII already minus '0') and a mask with the high bit set
+/// in every byte that is not a digit.
+#[inline(always)]
+fn non_digits(y: u64) -> u64 {
+    (y | ((y & 0x7f7f_7f7f_7f7f_7f7f) + 0x7676_7676_7676_7676)) & 0x8080_8080_8080_8080
+}
+
+/// The value of the first `len` (0..=8) digit bytes of `y` (ASCII minus '0').
+#[inline(always)]
+fn digits_value(y: u64, len: usize) -> u64 {
+    // left-align the digits: the bytes shifted in are zero digits at the front
+    let mut v = if len == 0 {
+        0
+    } else {
+        y << (64 - 8 * len as u32)
+    };
+    v = (v.wrapping_mul(10) + (v >> 8)) & 0x00ff_00ff_00ff_00ff;
+    v = (v.wrapping_mul(100) + (v >> 16)) & 0x0000_ffff_0000_ffff;
+    (v.wrapping_mul(10000) + (v >> 32)) & 0xffff_ffff
+}
+
+/// The fixed-point form `[-]d…d.d…d` that `%g` and `%.16g` write for coordinates (at most
+/// seven integer and fifteen fraction digits, no exponent), read with two or three word
+/// loads and no loop; `None` for every other form (the general path reads those). Needs
+/// [`FIXED_AHEAD`] bytes from `p`.
+#[inline(always)]
+pub(super) fn fixed_point(b: &[u8], p: usize) -> Option<(f64, usize)> {
+    const ZEROS: u64 = 0x3030_3030_3030_3030;
+    // SAFETY (all loads): the caller guarantees FIXED_AHEAD bytes from p; the furthest load
+    // ends at p + 1 + 8 + 1 + 16 = p + 26
+    let word = |i: usize| unsafe { (b.as_ptr().add(i) as *const u64).read_unaligned() };
+    let neg = unsafe { *b.get_unchecked(p) } == b'-';
+    let i = p + neg as usize;
+    let y = u64::from_le(word(i)) ^ ZEROS;
+    let li = (non_digits(y).trailing_zeros() / 8) as usize;
+    // the byte after the integer digits must be the point ('.' ^ '0' = 0x1e)
+    if li == 8 || (y >> (8 * li)) & 0xff != 0x1e {
+        return None;
+    }
+    let j = i + li + 1;
+    let f0 = u64::from_le(word(j)) ^ ZEROS;
+    let n0 = non_digits(f0);
+    let (f, lf) = if n0 != 0 {
+        let l = (n0.trailing_zeros() / 8) as usize;
+        (digits_value(f0, l), l)
+    } else {
+        let f1 = u64::from_le(word(j + 8)) ^ ZEROS;
+        let n1 = non_digits(f1);
+        if n1 == 0 {
+            return None;
+        }
+        let l = (n1.trailing_zeros() / 8) as usize;
+        (digits_value(f0, 8) * POW10U[l] + digits_value(f1, l), 8 + l)
+    };
+    let e = j + lf;
+    // an exponent or anything else glued on: the general path decides
+    if li + lf == 0 || li + lf > 19 || unsafe { *b.get_unchecked(e) } > b' ' {
+        return None;
+    }
+    let m = digits_value(y, li) * POW10U[lf] + f;
+    let v = if m <= 1 << 53 {
+        m as f64 / POW10[lf]
+    } else {
+        wide_mantissa(m, -(lf as i32))?
+    };
+    Some((if neg { -v } else { v }, e))
+}
+
+/// A token of one to seven digits (ids, types, counts), read with one word load: `(value,
+/// end)`, or `None` for every other form (signs, longer numbers, `%g`-written integers: the
+/// general path reads those). Needs [`FIXED_AHEAD`] bytes from `p`.
+#[inline(always)]
+pub(super) fn short_int(b: &[u8], p: usize) -> Option<(i64, usize)> {
+    // SAFETY: the caller guarantees FIXED_AHEAD ≥ 8 bytes from p
+    let y = u64::from_le(unsafe { (b.as_ptr().add(p) as *const u64).read_unaligned() })
+        ^ 0x3030_3030_3030_3030;
+    let len = (non_digits(y).trailing_zeros() / 8) as usize;
+    // the byte after the digits (restored from y) must end the token
+    if len == 0 || len == 8 || ((y >> (8 * len)) & 0xff) ^ 0x30 > u64::from(b' ') {
+        return None;
+    }
+    Some((digits_value(y, len) as i64, p + len))
+}
+
+/// [`parse_float_at`] for every form: signs, exponents, long mantissas.
+#[inline(always)]
+fn general_float(b: &[u8], p: usize) -> Option<(f64, usize)> {
     let n = b.len();
     let mut i = p;
     let neg = b[i] == b'-';
@@ -184,8 +282,25 @@ pub(super) fn parse_float_at(b: &[u8], p: usize) -> Option<(f64, usize)> {
 /// gives the product's error and the division's remainder), and only the small terms round.
 /// Rounding `hi + lo` then gives the correctly rounded value unless `hi + lo` lies within the
 /// error bound of a midpoint between two doubles; those rare inputs go to fast-float2.
-#[inline]
+#[inline(never)]
 fn wide_mantissa(m: u64, exp: i32) -> Option<f64> {
+    // the two fused multiply-adds are a libm call each unless the CPU's own FMA is enabled
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU has FMA
+        return unsafe { wide_mantissa_fma(m, exp) };
+    }
+    wide_mantissa_body(m, exp)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "fma")]
+unsafe fn wide_mantissa_fma(m: u64, exp: i32) -> Option<f64> {
+    wide_mantissa_body(m, exp)
+}
+
+#[inline(always)]
+fn wide_mantissa_body(m: u64, exp: i32) -> Option<f64> {
     let mh = m as f64;
     // |ml| ≤ 2¹⁰ (half an ulp of a value below 2⁶⁴): exact in f64; mh < 2⁶⁴ since m < 10¹⁹
     let ml = m.wrapping_sub(mh as u64) as i64 as f64;
@@ -239,6 +354,31 @@ mod tests {
     use rand::{Rng, SeedableRng};
 
     #[test]
+    fn short_ints_take_only_what_they_can_read_whole() {
+        let pad = " 7.25 8.5 -42.123456789012345 99\n";
+        for (t, want) in [
+            ("0", Some(0)),
+            ("7", Some(7)),
+            ("1234567", Some(1_234_567)),
+            ("0012", Some(12)),
+            ("12345678", None),
+            ("-5", None),
+            ("+5", None),
+            ("5x", None),
+            ("5.0", None),
+            ("1e+06", None),
+            ("", None),
+        ] {
+            let b = format!("{t}{pad}").into_bytes();
+            assert_eq!(short_int(&b, 0), want.map(|v| (v, t.len())), "{t:?}");
+        }
+        for end in ["\n", "\t", "\r\n"] {
+            let b = format!("42{end}{pad}").into_bytes();
+            assert_eq!(short_int(&b, 0), Some((42, 2)), "{end:?}");
+        }
+    }
+
+    #[test]
     fn fast_floats_are_exactly_the_correctly_rounded_values() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
         let mut cases: Vec<String> = vec![
@@ -262,6 +402,23 @@ mod tests {
             "1e23",
             "-2.2250738585072014e-308",
             "00000000000000000001.5",
+            // the fixed-point path's edges: digit counts around its word sizes, a mantissa
+            // past 19 digits, an exponent or a sign it leaves to the general path
+            "1234567.123456789012345",
+            "1234567.12345678",
+            "12345678.5",
+            "123456789.25",
+            "0.1234567890123456",
+            "0.123456789012345",
+            "108.0589435426793",
+            "-9.007199254740993",
+            "9.999999999999999",
+            "5.",
+            "-0.",
+            "-.0",
+            "1.5e3",
+            "-2.5E-3",
+            "+7.5",
         ]
         .into_iter()
         .map(String::from)
@@ -279,21 +436,37 @@ mod tests {
             cases.push(format!("{:.15e}", y));
             cases.push(format!("{}", (y * 1e4).round() / 1e4));
         }
+        for y in [0.5f64, 12.25, 108.0589435426793] {
+            for k in 0..17 {
+                cases.push(format!("{:.*}", k, y + 1e-9));
+                cases.push(format!("{:.*}", k, -y * 1e5));
+            }
+        }
+        for _ in 0..20000 {
+            let y: f64 = rng.random_range(-120.0..120.0);
+            cases.push(format!("{y:.14}"));
+            cases.push(format!("{y:.13}"));
+            cases.push(format!("{y}"));
+        }
+        // each value at the end of the text, and with a row's worth of text after it (the
+        // fixed-point path needs that much ahead)
         for c in &cases {
             let want: f64 = c.parse().unwrap();
-            let mut b = c.as_bytes().to_vec();
-            b.push(b'\n');
-            let (v, e) = parse_float_at(&b, 0).unwrap();
-            assert_eq!(v.to_bits(), want.to_bits(), "{c}");
-            assert_eq!(e, c.len(), "{c}");
+            for tail in ["\n", " 7.25 8.5 -42.123456789012345 99\n"] {
+                let b = format!("{c}{tail}").into_bytes();
+                let (v, e) = parse_float_at(&b, 0).unwrap();
+                assert_eq!(v.to_bits(), want.to_bits(), "{c}");
+                assert_eq!(e, c.len(), "{c}");
+            }
         }
-        for bad in ["x", "-", ".", "e5", ""] {
-            let mut b = bad.as_bytes().to_vec();
-            b.push(b'\n');
-            assert!(
-                parse_float_at(&b, 0).map_or(true, |(_, e)| !ends_token(&b, e) || e == 0),
-                "{bad}"
-            );
+        for bad in ["x", "-", ".", "e5", "", "1.5x", "-.", "1..5", "12.5.3"] {
+            for tail in ["\n", " 7.25 8.5 -42.123456789012345 99\n"] {
+                let b = format!("{bad}{tail}").into_bytes();
+                assert!(
+                    parse_float_at(&b, 0).map_or(true, |(_, e)| !ends_token(&b, e) || e == 0),
+                    "{bad}"
+                );
+            }
         }
     }
 

@@ -8,8 +8,10 @@ use std::path::Path;
 
 use super::frame::{int_by_name, numeric_by_name, text_by_name, ColumnData};
 use super::header::{self, text, Header};
-use super::number::{ends_token, is_ws, parse_float_at, parse_int};
-use super::source::{self, Stream};
+use super::number::{
+    ends_token, fixed_point, is_ws, parse_float_at, parse_int, short_int, FIXED_AHEAD,
+};
+use super::source::{self, Next, Stream};
 use crate::error::{Error, Result};
 
 /// How many rows to reserve: the header's count, unless the file is too small to hold it
@@ -142,6 +144,26 @@ unsafe fn parse_row(
         if b[p] == b'\n' {
             return Err(RowError::Count(c));
         }
+        // the forms LAMMPS writes for coordinates and ids, without the general checks: they
+        // end their token and are finite by construction
+        let room = p + FIXED_AHEAD <= b.len();
+        match *slot {
+            Slot::Float(dst) if room => {
+                if let Some((x, e)) = fixed_point(b, p) {
+                    *dst.add(k) = x;
+                    p = e;
+                    continue;
+                }
+            }
+            Slot::Int(dst) if room => {
+                if let Some((x, e)) = short_int(b, p) {
+                    *dst.add(k) = x;
+                    p = e;
+                    continue;
+                }
+            }
+            _ => {}
+        }
         match *slot {
             Slot::Float(dst) => match parse_float_at(b, p) {
                 Some((x, e)) if ends_token(b, e) => {
@@ -210,6 +232,8 @@ pub(super) fn read_rows(
 ) -> Result<()> {
     let mut left = h.natoms;
     let base = sinks.first().map_or(0, |k| k.len());
+    // the pieces of the block read ahead, cut while the previous block was parsed
+    let mut next_pieces: Option<Vec<Piece>> = None;
     while left > 0 {
         // rows that fit the reserved memory of every numeric column
         let room = sinks
@@ -254,20 +278,66 @@ pub(super) fn read_rows(
             }
         }
         let (mut p, end) = (s.chunks.start, s.chunks.end);
-        let buf = &s.chunks.buf[..end];
         let mut done = 0usize;
         let mut failure = None;
+        // the next block, when it was read while this one was parsed: (consumed up to,
+        // length, source exhausted)
+        let mut adopted = None;
+        let (buf, mut ahead) = s.chunks.split_ahead();
         if let Some(last) = memchr::memrchr(b'\n', &buf[p..]) {
             // every line that starts before `limit` ends inside the buffer
             let limit = p + last + 1;
             // text columns grow one vector each: those frames stay on one thread
             let pieces = if strs.is_empty() {
-                split_for_threads(buf, p, limit, batch)
+                next_pieces
+                    .take()
+                    .filter(|pc| pc.first().is_some_and(|f| f.start == p))
+                    .or_else(|| split_for_threads(buf, p, limit))
+                    .filter(|pc| rows_of(pc) <= batch)
             } else {
                 None
             };
             if let Some(pieces) = pieces {
-                (done, p, failure) = parse_pieces(buf, &pieces, &slots);
+                let more = (rows_of(&pieces) as u64) < left;
+                if let (true, Next::Mapped(next)) = (more, &ahead) {
+                    // the frame goes on past this block: the pool counts the lines of the next
+                    // block in the same pass as it parses this one
+                    let lim =
+                        memchr::memrchr(b'\n', &next[limit..]).map_or(limit, |k| limit + k + 1);
+                    let ends =
+                        (lim - limit >= PARALLEL_BYTES).then(|| cut_points(next, limit, lim));
+                    let counts;
+                    (done, p, failure, counts) =
+                        parse_and_count(buf, &pieces, &slots, next, ends.as_deref().unwrap_or(&[]));
+                    next_pieces = ends.map(|e| pieces_of(&e, &counts));
+                } else if let (true, Next::Read(ahead)) = (more, &mut ahead) {
+                    // the frame goes on past this block: read and cut the next one on this
+                    // thread while the pool parses this one
+                    let shared = SharedSlots(&slots);
+                    let mut parsed = None;
+                    let mut read = None;
+                    rayon::in_place_scope(|sc| {
+                        sc.spawn(|_| {
+                            let (d, q, f, _) =
+                                parse_and_count(buf, &pieces, shared.slots(), buf, &[]);
+                            parsed = Some((d, q, f));
+                        });
+                        read = Some(ahead.read(&buf[limit..]).map(|(len, eof)| {
+                            let b = &ahead.bytes()[..len];
+                            let lim = memchr::memrchr(b'\n', b).map_or(0, |k| k + 1);
+                            (len, eof, cut_lines(b, 0, lim, false))
+                        }));
+                    });
+                    (done, p, failure) = parsed.expect("the parse ran");
+                    if failure.is_none() {
+                        adopted = Some(read.expect("the read ran").map(|(len, eof, pc)| {
+                            next_pieces = pc;
+                            (limit, len, eof)
+                        }));
+                    }
+                } else {
+                    (done, p, failure, _) = parse_and_count(buf, &pieces, &slots, buf, &[]);
+                }
             }
             while failure.is_none() && done < batch && p < limit {
                 // SAFETY: each numeric column has room for `batch` more values
@@ -296,6 +366,12 @@ pub(super) fn read_rows(
         s.chunks.start = p;
         s.chunks.line += done as u64;
         left -= done as u64;
+        if let Some(a) = adopted {
+            let (from, len, eof) =
+                a.map_err(|e| Error::parse(&s.path, s.chunks.line, e.to_string()))?;
+            s.chunks.adopt_ahead(from, len, eof);
+            continue;
+        }
         if let Some((e, start, line)) = failure {
             for k in sinks.iter_mut() {
                 k.truncate(base);
@@ -346,17 +422,42 @@ struct Piece {
 /// Blocks smaller than this are parsed on the calling thread.
 const PARALLEL_BYTES: usize = 256 << 10;
 
+/// Rows held by `pieces`.
+fn rows_of(pieces: &[Piece]) -> usize {
+    pieces.last().map_or(0, |pc| pc.row0 + pc.rows)
+}
+
 /// Splits the complete lines `buf[p..limit]` at line ends into one piece per thread, when
-/// there are threads to use, the block is big enough to pay for them, and every line in it
-/// is a row of this batch (a block where the frame ends is parsed in order: the next
-/// frame's header follows the last row).
-fn split_for_threads(buf: &[u8], p: usize, limit: usize, batch: usize) -> Option<Vec<Piece>> {
+/// there are threads to use and the block is big enough to pay for them; the lines are
+/// counted on the pool. The caller parses the pieces only when every line is a row of its
+/// batch (a block where the frame ends is parsed in order: the next frame's header follows
+/// the last row).
+fn split_for_threads(buf: &[u8], p: usize, limit: usize) -> Option<Vec<Piece>> {
+    cut_lines(buf, p, limit, true)
+}
+
+/// [`split_for_threads`], counting the lines on the pool (`parallel`) or on this thread (the
+/// reading thread does it for the next block while the pool parses the current one).
+fn cut_lines(buf: &[u8], p: usize, limit: usize, parallel: bool) -> Option<Vec<Piece>> {
     use rayon::prelude::*;
-    let threads = rayon::current_num_threads();
-    if threads < 2 || limit - p < PARALLEL_BYTES {
+    if rayon::current_num_threads() < 2 || limit - p < PARALLEL_BYTES {
         return None;
     }
-    let n = threads.min((limit - p) / (PARALLEL_BYTES / 4));
+    let ends = cut_points(buf, p, limit);
+    let count = |w: &[usize]| memchr::memchr_iter(b'\n', &buf[w[0]..w[1]]).count();
+    let rows: Vec<usize> = if parallel {
+        ends.par_windows(2).map(count).collect()
+    } else {
+        ends.windows(2).map(count).collect()
+    };
+    Some(pieces_of(&ends, &rows))
+}
+
+/// Line ends that cut `buf[p..limit]` into pieces of about equal size: several a thread, so
+/// that a thread slowed by other work on its core leaves its pieces to the others.
+fn cut_points(buf: &[u8], p: usize, limit: usize) -> Vec<usize> {
+    let threads = rayon::current_num_threads();
+    let n = (4 * threads).min((limit - p) / (PARALLEL_BYTES / 4)).max(1);
     let mut ends = Vec::with_capacity(n + 1);
     ends.push(p);
     for j in 1..n {
@@ -364,14 +465,14 @@ fn split_for_threads(buf: &[u8], p: usize, limit: usize, batch: usize) -> Option
         ends.push(memchr::memchr(b'\n', &buf[target..limit]).map_or(limit, |k| target + k + 1));
     }
     ends.push(limit);
-    // counting is a pass of its own: on the threads too
-    let rows: Vec<usize> = ends
-        .par_windows(2)
-        .map(|w| memchr::memchr_iter(b'\n', &buf[w[0]..w[1]]).count())
-        .collect();
+    ends
+}
+
+/// The pieces between consecutive `ends`, holding `rows[j]` lines each.
+fn pieces_of(ends: &[usize], rows: &[usize]) -> Vec<Piece> {
     let mut row0 = 0;
-    let mut pieces = Vec::with_capacity(n);
-    for (w, &r) in ends.windows(2).zip(&rows) {
+    let mut pieces = Vec::with_capacity(rows.len());
+    for (w, &r) in ends.windows(2).zip(rows) {
         pieces.push(Piece {
             start: w[0],
             end: w[1],
@@ -380,7 +481,7 @@ fn split_for_threads(buf: &[u8], p: usize, limit: usize, batch: usize) -> Option
         });
         row0 += r;
     }
-    (row0 <= batch).then_some(pieces)
+    pieces
 }
 
 /// The slots of a batch, shared by the threads of [`parse_pieces`]: each writes only the
@@ -396,20 +497,32 @@ impl SharedSlots<'_> {
     }
 }
 
-/// Parses the pieces in parallel; returns the rows done in file order, where the next row
-/// starts, and the first failure in file order (as the sequential loop reports it).
+/// Parses the pieces in parallel and, in the same pass, counts the lines between consecutive
+/// `count_ends` of `next` (the next block); returns the rows done in file order, where the
+/// next row starts, the first failure in file order (as the sequential loop reports it) and
+/// the counts.
 #[allow(clippy::type_complexity)]
-fn parse_pieces(
+fn parse_and_count(
     buf: &[u8],
     pieces: &[Piece],
     slots: &[Slot],
-) -> (usize, usize, Option<(RowError, usize, Vec<u8>)>) {
+    next: &[u8],
+    count_ends: &[usize],
+) -> (usize, usize, Option<(RowError, usize, Vec<u8>)>, Vec<usize>) {
     use rayon::prelude::*;
     let shared = SharedSlots(slots);
     let shared = &shared;
-    let results: Vec<std::result::Result<(), (usize, RowError, usize)>> = pieces
-        .par_iter()
-        .map(|pc| {
+    let counts = count_ends.len().saturating_sub(1);
+    // counting jobs first: each is short, and the parse jobs then balance the threads
+    let results: Vec<std::result::Result<usize, (usize, RowError, usize)>> = (0..counts
+        + pieces.len())
+        .into_par_iter()
+        .map(|j| {
+            if j < counts {
+                let (a, b) = (count_ends[j], count_ends[j + 1]);
+                return Ok(memchr::memchr_iter(b'\n', &next[a..b]).count());
+            }
+            let pc = &pieces[j - counts];
             let mut q = pc.start;
             for k in 0..pc.rows {
                 // SAFETY: row0 + rows ≤ batch, for which every numeric column has room
@@ -418,17 +531,21 @@ fn parse_pieces(
                     Err(e) => return Err((k, e, q)),
                 }
             }
-            Ok(())
+            Ok(0)
         })
         .collect();
-    for (pc, r) in pieces.iter().zip(results) {
+    let rows: Vec<usize> = results[..counts]
+        .iter()
+        .map(|r| *r.as_ref().unwrap_or(&0))
+        .collect();
+    for (pc, r) in pieces.iter().zip(results.into_iter().skip(counts)) {
         if let Err((k, e, q)) = r {
             let le = memchr::memchr(b'\n', &buf[q..]).map_or(buf.len(), |i| q + i);
-            return (pc.row0 + k, q, Some((e, q, buf[q..le].to_vec())));
+            return (pc.row0 + k, q, Some((e, q, buf[q..le].to_vec())), rows);
         }
     }
     let last = pieces.last().expect("at least one piece");
-    (last.row0 + last.rows, last.end, None)
+    (last.row0 + last.rows, last.end, None, rows)
 }
 
 impl RowError {
@@ -535,28 +652,53 @@ mod tests {
         lines
     }
 
-    fn read(threads: usize, lines: &[String]) -> Result<Vec<Frame>, String> {
+    /// The frames of `lines` read on `threads` threads from memory, or (`file`) from a file,
+    /// which is mapped rather than read; errors with the file's name replaced by `big.dump`.
+    fn read(threads: usize, lines: &[String], file: bool) -> Result<Vec<Frame>, String> {
         let text = lines.join("\n") + "\n";
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()
             .unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("big.dump");
+        let reader = if file {
+            std::fs::write(&path, text).unwrap();
+            DumpReader::open(&path).unwrap()
+        } else {
+            DumpReader::from_bytes("big.dump", text.into_bytes()).unwrap()
+        };
         pool.install(|| {
-            DumpReader::from_bytes("big.dump", text.into_bytes())
-                .unwrap()
-                .collect::<crate::Result<Vec<Frame>>>()
-                .map_err(|e| e.to_string())
+            reader.collect::<crate::Result<Vec<Frame>>>().map_err(|e| {
+                e.to_string()
+                    .replace(&path.display().to_string(), "big.dump")
+            })
         })
     }
 
     #[test]
     fn threads_read_the_same_frames_and_report_the_same_errors() {
-        let rows = 40_000;
+        let rows = 50_000;
         let lines = big_dump(rows);
-        let one = read(1, &lines).unwrap();
-        let two = read(2, &lines).unwrap();
+        let one = read(1, &lines, false).unwrap();
+        let two = read(2, &lines, false).unwrap();
         assert_eq!(one.len(), 2);
         assert_eq!(one, two);
+        // a file this size is mapped, and its blocks are counted as the previous is parsed
+        let text_bytes: usize = lines.iter().map(|l| l.len() + 1).sum();
+        assert!(
+            text_bytes > 2 * super::super::source::MAPPED_BLOCK,
+            "{text_bytes}"
+        );
+        let content = |f: &Vec<Frame>| -> Vec<_> {
+            f.iter()
+                .map(|f| (f.timestep, f.bbox.clone(), f.columns.clone()))
+                .collect()
+        };
+        for threads in [1, 2] {
+            let mapped = read(threads, &lines, true).unwrap();
+            assert_eq!(content(&mapped), content(&one), "{threads} threads");
+        }
         let x = one[1].float("x").unwrap()[12345];
         let want: f64 = lines[9 + rows + 9 + 12345]
             .split(' ')
@@ -588,9 +730,11 @@ mod tests {
                     if edit < 4 {
                         l[k] = w.join(" ");
                     }
-                    let e1 = read(1, &l).unwrap_err();
-                    let e2 = read(2, &l).unwrap_err();
-                    assert_eq!(e1, e2, "frame {f} row {r} edit {edit}");
+                    let e1 = read(1, &l, false).unwrap_err();
+                    for (threads, file) in [(2, false), (1, true), (2, true)] {
+                        let e2 = read(threads, &l, file).unwrap_err();
+                        assert_eq!(e1, e2, "frame {f} row {r} edit {edit} {threads} {file}");
+                    }
                     assert!(e1.starts_with("big.dump:"), "{e1}");
                     broken += 1;
                 }

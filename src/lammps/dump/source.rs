@@ -44,6 +44,20 @@ pub(crate) fn open_file(path: &Path) -> Result<Stream> {
     }
     let head = head[..n].to_vec();
     let size = f.metadata().ok().map(|m| m.len());
+    let compressed = head.starts_with(&[0x1f, 0x8b]) || head.starts_with(&[0x28, 0xb5, 0x2f, 0xfd]);
+    if !compressed && size.is_some_and(|s| s >= MAP_MIN) {
+        // SAFETY: the map is only read. A file truncated by another process while it is read
+        // would fault; dumps are written once and read after
+        if let Ok(map) = unsafe { memmap2::Mmap::map(&f) } {
+            let _ = map.advise(memmap2::Advice::Sequential);
+            return Ok(Stream {
+                path: path.to_path_buf(),
+                gz: false,
+                size,
+                chunks: Chunks::mapped(map),
+            });
+        }
+    }
     let src = io::Cursor::new(head.clone()).chain(f);
     stream_from(path.to_path_buf(), &head, Box::new(src), size)
 }
@@ -185,7 +199,11 @@ impl Read for GzThread {
 /// A reusable block buffer that yields complete lines.
 pub(crate) struct Chunks {
     src: Box<dyn Read + Send>,
-    pub(crate) buf: Vec<u8>,
+    buf: Vec<u8>,
+    /// A large plain file mapped into memory: its bytes are parsed where the page cache
+    /// holds them instead of being copied into `buf` (that copy was a fifth of the work of
+    /// the reading thread beside the parsing ones).
+    map: Option<Mapped>,
     /// First unconsumed byte.
     pub(crate) start: usize,
     /// End of valid data.
@@ -198,6 +216,98 @@ pub(crate) struct Chunks {
     /// Bytes asked of the source per read (smaller for small inputs, so that a short file
     /// does not cost a big zeroed buffer).
     block: usize,
+    /// The block after `buf`, read while `buf` is parsed ([`Chunks::split_ahead`]).
+    spare: Vec<u8>,
+}
+
+/// Bytes of a mapped file added to the window at each [`Chunks::fill`]: larger than [`BLOCK`]
+/// because they cost no memory beyond the page cache's (pages behind the parse are released).
+pub(crate) const MAPPED_BLOCK: usize = 2 << 20;
+/// Plain files at least this large are mapped rather than read.
+const MAP_MIN: u64 = 1 << 20;
+
+/// A mapped file and how much of its front has been handed back to the kernel.
+struct Mapped {
+    map: memmap2::Mmap,
+    released: usize,
+}
+
+impl Mapped {
+    /// Drops the pages before `start` (all parsed) from this process's memory every few MiB,
+    /// so that reading a file of any size holds a few MiB of it, as the block buffer did.
+    fn release_before(&mut self, start: usize) {
+        let upto = start & !(PAGE - 1);
+        if upto >= self.released + MAPPED_BLOCK {
+            // SAFETY: the pages are a read-only view of the file and nothing refers into
+            // them any more (everything before `start` is parsed); touched again, they are
+            // read from the file anew
+            let _ = unsafe {
+                self.map.unchecked_advise_range(
+                    memmap2::UncheckedAdvice::DontNeed,
+                    self.released,
+                    upto - self.released,
+                )
+            };
+            self.released = upto;
+        }
+    }
+}
+
+const PAGE: usize = 4096;
+
+/// What follows the current block of [`Chunks`].
+pub(crate) enum Next<'a> {
+    /// To be read (into the spare buffer).
+    Read(Ahead<'a>),
+    /// A mapped file's bytes up to the end of the next block, which the next
+    /// [`Chunks::fill`] adds to the window.
+    Mapped(&'a [u8]),
+}
+
+/// The next block, read into [`Chunks`]'s spare buffer while the current one is parsed.
+pub(crate) struct Ahead<'a> {
+    src: &'a mut (dyn Read + Send),
+    spare: &'a mut Vec<u8>,
+    eof: bool,
+    block: usize,
+}
+
+impl Ahead<'_> {
+    /// Copies `tail` (the current block's last, incomplete line) to the front of the spare
+    /// buffer and fills the rest with one block from the source, as [`Chunks::fill`] would
+    /// after consuming everything before the tail. Returns the valid length and whether the
+    /// source is exhausted.
+    pub(crate) fn read(&mut self, tail: &[u8]) -> io::Result<(usize, bool)> {
+        let want = tail.len() + self.block;
+        if self.spare.len() < want + 1 {
+            self.spare.resize(want + 1, 0);
+        }
+        self.spare[..tail.len()].copy_from_slice(tail);
+        let mut end = tail.len();
+        if self.eof {
+            return Ok((end, true));
+        }
+        while end < want {
+            match self.src.read(&mut self.spare[end..want]) {
+                Ok(0) => {
+                    if end > 0 && self.spare[end - 1] != b'\n' {
+                        self.spare[end] = b'\n';
+                        end += 1;
+                    }
+                    return Ok((end, true));
+                }
+                Ok(k) => end += k,
+                Err(e) if e.kind() == io::ErrorKind::Interrupted => {}
+                Err(e) => return Err(e),
+            }
+        }
+        Ok((end, false))
+    }
+
+    /// The block just read.
+    pub(crate) fn bytes(&self) -> &[u8] {
+        self.spare
+    }
 }
 
 impl Chunks {
@@ -205,13 +315,59 @@ impl Chunks {
         Chunks {
             src,
             buf: Vec::new(),
+            map: None,
             start: 0,
             end: 0,
             eof: false,
             line: 1,
             consumed: 0,
             block: BLOCK,
+            spare: Vec::new(),
         }
+    }
+
+    /// A mapped file, read in place (`block` bytes more of it at each [`Chunks::fill`]).
+    fn mapped(map: memmap2::Mmap) -> Self {
+        let mut c = Chunks::new(Box::new(io::empty()));
+        c.map = Some(Mapped { map, released: 0 });
+        c.block = MAPPED_BLOCK;
+        c
+    }
+
+    /// The bytes `start..end` index.
+    #[inline]
+    pub(crate) fn data(&self) -> &[u8] {
+        match &self.map {
+            Some(m) => &m.map[..self.end],
+            None => &self.buf[..self.end],
+        }
+    }
+
+    /// The current block (`data()`) to parse and, beside it, the next one: read on another
+    /// thread while this one is parsed, or (a mapped file) already in memory.
+    pub(crate) fn split_ahead(&mut self) -> (&[u8], Next<'_>) {
+        if let Some(m) = &self.map {
+            let next = (self.end + self.block).min(m.map.len());
+            return (&m.map[..self.end], Next::Mapped(&m.map[..next]));
+        }
+        let ahead = Ahead {
+            src: &mut *self.src,
+            spare: &mut self.spare,
+            eof: self.eof,
+            block: self.block,
+        };
+        (&self.buf[..self.end], Next::Read(ahead))
+    }
+
+    /// Makes the block that [`Ahead::read`] returned current: everything before `from` in
+    /// the old block is consumed, and the spare buffer now holds the rest and `len` bytes in
+    /// all.
+    pub(crate) fn adopt_ahead(&mut self, from: usize, len: usize, eof: bool) {
+        std::mem::swap(&mut self.buf, &mut self.spare);
+        self.consumed += from as u64;
+        self.start = 0;
+        self.end = len;
+        self.eof = eof;
     }
 
     /// Reads in blocks no bigger than a source of `size` bytes needs.
@@ -231,6 +387,26 @@ impl Chunks {
     /// the source is exhausted (a final line without `\n` then gets one appended).
     pub(crate) fn fill(&mut self) -> io::Result<bool> {
         if self.eof {
+            return Ok(false);
+        }
+        if let Some(m) = &mut self.map {
+            m.release_before(self.start);
+            let len = m.map.len();
+            if self.end < len {
+                self.end = (self.end + self.block).min(len);
+                return Ok(true);
+            }
+            self.eof = true;
+            if self.start < len && m.map[len - 1] != b'\n' {
+                // the final line gets its `\n` in a copy of its own
+                self.buf = m.map[self.start..].to_vec();
+                self.buf.push(b'\n');
+                self.consumed += self.start as u64;
+                self.end = self.buf.len();
+                self.start = 0;
+                self.map = None;
+                return Ok(true);
+            }
             return Ok(false);
         }
         if self.start > 0 {
@@ -268,7 +444,7 @@ impl Chunks {
     pub(crate) fn next_line(&mut self) -> io::Result<Option<(usize, usize)>> {
         let mut scanned = self.start;
         loop {
-            if let Some(k) = memchr::memchr(b'\n', &self.buf[scanned..self.end]) {
+            if let Some(k) = memchr::memchr(b'\n', &self.data()[scanned..]) {
                 let s = self.start;
                 let e = scanned + k;
                 self.start = e + 1;
@@ -300,7 +476,7 @@ impl Chunks {
                 // `next_line` may have compacted the buffer; the line starts at `s` now
                 self.start = s;
                 self.line = l0;
-                Ok(Some(&self.buf[s..e]))
+                Ok(Some(&self.data()[s..e]))
             }
             None => Ok(None),
         }
@@ -310,7 +486,7 @@ impl Chunks {
     pub(crate) fn skip_lines(&mut self, n: u64) -> io::Result<u64> {
         let mut left = n;
         while left > 0 {
-            let hay = &self.buf[self.start..self.end];
+            let hay = &self.data()[self.start..];
             let mut it = memchr::memchr_iter(b'\n', hay);
             let mut last = None;
             let mut k = 0;
