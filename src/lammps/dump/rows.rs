@@ -677,6 +677,38 @@ mod tests {
     }
 
     #[test]
+    fn duplicate_ids_in_large_frames_are_named_as_in_small_ones() {
+        let rows = 200_000;
+        let mut lines = big_dump(rows);
+        lines.truncate(9 + rows);
+        let row = |r: usize| 9 + r;
+        let set_id = |l: &mut Vec<String>, r: usize, id: usize| {
+            let rest: Vec<&str> = l[row(r)].splitn(2, ' ').collect();
+            l[row(r)] = format!("{id} {}", rest[1]);
+        };
+        // (row whose id is replaced, the earlier row whose id it takes, and a second pair
+        // whose duplicate comes later in the file)
+        for (r, of) in [(150_000, 10), (120_001, 120_000), (199_999, 0), (1, 0)] {
+            let mut l = lines.clone();
+            set_id(&mut l, r, of + 1);
+            if r < 199_998 {
+                set_id(&mut l, 199_998, 199_990);
+            }
+            let want = format!(
+                "big.dump:{}: atom id {} appears twice in the frame at timestep 0 (also at line {})",
+                row(r) + 1,
+                of + 1,
+                row(of) + 1
+            );
+            for (threads, file) in [(1, false), (2, false), (2, true)] {
+                let e = read(threads, &l, file).unwrap_err();
+                assert!(e.starts_with(&want), "{threads} {file}: {e}");
+            }
+        }
+        assert_eq!(read(2, &lines, true).unwrap()[0].len(), rows);
+    }
+
+    #[test]
     fn threads_read_the_same_frames_and_report_the_same_errors() {
         let rows = 50_000;
         let lines = big_dump(rows);
