@@ -49,6 +49,7 @@ pub(crate) fn open_file(path: &Path) -> Result<Stream> {
         // SAFETY: the map is only read. A file truncated by another process while it is read
         // would fault; dumps are written once and read after
         if let Ok(map) = unsafe { memmap2::Mmap::map(&f) } {
+            #[cfg(unix)]
             let _ = map.advise(memmap2::Advice::Sequential);
             return Ok(Stream {
                 path: path.to_path_buf(),
@@ -241,6 +242,7 @@ impl Mapped {
             // SAFETY: the pages are a read-only view of the file and nothing refers into
             // them any more (everything before `start` is parsed); touched again, they are
             // read from the file anew
+            #[cfg(unix)]
             let _ = unsafe {
                 self.map.unchecked_advise_range(
                     memmap2::UncheckedAdvice::DontNeed,
