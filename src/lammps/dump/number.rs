@@ -24,21 +24,20 @@ fn load8(b: &[u8], i: usize) -> u64 {
 /// bytes are compared to '0'..'9' all at once and combined by the usual multiply-and-shift.
 #[inline(always)]
 fn digits8(b: &[u8], i: usize) -> (u64, usize) {
-    let y = load8(b, i) ^ 0x3030_3030_3030_3030;
-    // high bit of each byte set where the byte is not a digit (no carries cross bytes)
-    let non = (y | ((y & 0x7f7f_7f7f_7f7f_7f7f) + 0x7676_7676_7676_7676)) & 0x8080_8080_8080_8080;
-    let len = (non.trailing_zeros() / 8) as usize;
-    if len == 0 {
-        return (0, 0);
-    }
-    let mut v = y << (8 * (8 - len as u32) % 64);
-    if len == 8 {
-        v = y;
-    }
-    v = (v.wrapping_mul(10) + (v >> 8)) & 0x00ff_00ff_00ff_00ff;
-    v = (v.wrapping_mul(100) + (v >> 16)) & 0x0000_ffff_0000_ffff;
-    v = (v.wrapping_mul(10000) + (v >> 32)) & 0xffff_ffff;
-    (v, len)
+    let y = load8(b, i) ^ ZEROS;
+    let len = (non_digits(y).trailing_zeros() / 8) as usize;
+    (digits_value(y, len), len)
+}
+
+/// Eight ASCII zeros: a word XOR this holds digit values in its digit bytes.
+const ZEROS: u64 = 0x3030_3030_3030_3030;
+
+/// Eight bytes from `b[i]`, less [`ZEROS`], without a bounds check.
+///
+/// SAFETY: `i + 8 <= b.len()`.
+#[inline(always)]
+unsafe fn word_at(b: &[u8], i: usize) -> u64 {
+    u64::from_le((b.as_ptr().add(i) as *const u64).read_unaligned()) ^ ZEROS
 }
 
 /// All leading digits of `b[i..]`: `(value, count, end)`; the value wraps past 19 digits
@@ -108,9 +107,11 @@ const POW10: [f64; 23] = [
 /// A float starting at `b[p]`: `(value, end)`. Short decimals (what `%g` and `%.16g` write)
 /// take Clinger's exact path — an integer mantissa below 2⁵³ times or over an exact power of
 /// ten is one correctly rounded operation — and everything else goes to fast-float2. `None`
-/// when no number starts here.
-#[inline(always)]
-pub(super) fn parse_float_at(b: &[u8], p: usize) -> Option<(f64, usize)> {
+/// when no number starts here. (The row loop composes [`fixed_point`] and [`general_float`]
+/// in this order itself, to skip the checks the fixed-point form makes needless; the tests
+/// check the two through this function.)
+#[cfg(test)]
+fn parse_float_at(b: &[u8], p: usize) -> Option<(f64, usize)> {
     if p + FIXED_AHEAD <= b.len() {
         if let Some(r) = fixed_point(b, p) {
             return Some(r);
@@ -122,8 +123,8 @@ pub(super) fn parse_float_at(b: &[u8], p: usize) -> Option<(f64, usize)> {
 /// Bytes [`fixed_point`] and [`short_int`] may look at from a token's start.
 pub(super) const FIXED_AHEAD: usize = 26;
 
-/// Digit value of each byte of `w` (ASCII already minus '0') and a mask with the high bit set
-/// in every byte that is not a digit.
+/// A mask with the high bit set in every byte of `y` (ASCII less [`ZEROS`]) that is not a
+/// digit (no carries cross bytes).
 #[inline(always)]
 fn non_digits(y: u64) -> u64 {
     (y | ((y & 0x7f7f_7f7f_7f7f_7f7f) + 0x7676_7676_7676_7676)) & 0x8080_8080_8080_8080
@@ -149,26 +150,25 @@ fn digits_value(y: u64, len: usize) -> u64 {
 /// [`FIXED_AHEAD`] bytes from `p`.
 #[inline(always)]
 pub(super) fn fixed_point(b: &[u8], p: usize) -> Option<(f64, usize)> {
-    const ZEROS: u64 = 0x3030_3030_3030_3030;
     // SAFETY (all loads): the caller guarantees FIXED_AHEAD bytes from p; the furthest load
     // ends at p + 1 + 8 + 1 + 16 = p + 26
-    let word = |i: usize| unsafe { (b.as_ptr().add(i) as *const u64).read_unaligned() };
+    let word = |i: usize| unsafe { word_at(b, i) };
     let neg = unsafe { *b.get_unchecked(p) } == b'-';
     let i = p + neg as usize;
-    let y = u64::from_le(word(i)) ^ ZEROS;
+    let y = word(i);
     let li = (non_digits(y).trailing_zeros() / 8) as usize;
     // the byte after the integer digits must be the point ('.' ^ '0' = 0x1e)
     if li == 8 || (y >> (8 * li)) & 0xff != 0x1e {
         return None;
     }
     let j = i + li + 1;
-    let f0 = u64::from_le(word(j)) ^ ZEROS;
+    let f0 = word(j);
     let n0 = non_digits(f0);
     let (f, lf) = if n0 != 0 {
         let l = (n0.trailing_zeros() / 8) as usize;
         (digits_value(f0, l), l)
     } else {
-        let f1 = u64::from_le(word(j + 8)) ^ ZEROS;
+        let f1 = word(j + 8);
         let n1 = non_digits(f1);
         if n1 == 0 {
             return None;
@@ -191,13 +191,12 @@ pub(super) fn fixed_point(b: &[u8], p: usize) -> Option<(f64, usize)> {
 }
 
 /// A token of one to seven digits (ids, types, counts), read with one word load: `(value,
-/// end)`, or `None` for every other form (signs, longer numbers, `%g`-written integers: the
-/// general path reads those). Needs [`FIXED_AHEAD`] bytes from `p`.
+/// end)`, or `None` for every other form (signs, longer numbers, `%g`-written integers:
+/// [`parse_int`] reads those). Needs [`FIXED_AHEAD`] bytes from `p`.
 #[inline(always)]
 pub(super) fn short_int(b: &[u8], p: usize) -> Option<(i64, usize)> {
     // SAFETY: the caller guarantees FIXED_AHEAD ≥ 8 bytes from p
-    let y = u64::from_le(unsafe { (b.as_ptr().add(p) as *const u64).read_unaligned() })
-        ^ 0x3030_3030_3030_3030;
+    let y = unsafe { word_at(b, p) };
     let len = (non_digits(y).trailing_zeros() / 8) as usize;
     // the byte after the digits (restored from y) must end the token
     if len == 0 || len == 8 || ((y >> (8 * len)) & 0xff) ^ 0x30 > u64::from(b' ') {
@@ -206,9 +205,9 @@ pub(super) fn short_int(b: &[u8], p: usize) -> Option<(i64, usize)> {
     Some((digits_value(y, len) as i64, p + len))
 }
 
-/// [`parse_float_at`] for every form: signs, exponents, long mantissas.
+/// A float in every form (signs, exponents, long mantissas): the general path.
 #[inline(always)]
-fn general_float(b: &[u8], p: usize) -> Option<(f64, usize)> {
+pub(super) fn general_float(b: &[u8], p: usize) -> Option<(f64, usize)> {
     let n = b.len();
     let mut i = p;
     let neg = b[i] == b'-';

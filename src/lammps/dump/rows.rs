@@ -9,9 +9,9 @@ use std::path::Path;
 use super::frame::{int_by_name, numeric_by_name, text_by_name, ColumnData};
 use super::header::{self, text, Header};
 use super::number::{
-    ends_token, fixed_point, is_ws, parse_float_at, parse_int, short_int, FIXED_AHEAD,
+    ends_token, fixed_point, general_float, is_ws, parse_int, short_int, FIXED_AHEAD,
 };
-use super::source::{self, Next, Stream};
+use super::source::{self, Stream};
 use crate::error::{Error, Result};
 
 /// How many rows to reserve: the header's count, unless the file is too small to hold it
@@ -165,7 +165,8 @@ unsafe fn parse_row(
             _ => {}
         }
         match *slot {
-            Slot::Float(dst) => match parse_float_at(b, p) {
+            // the fixed-point form was tried above where it could be
+            Slot::Float(dst) => match general_float(b, p) {
                 Some((x, e)) if ends_token(b, e) => {
                     if !x.is_finite() {
                         return Err(RowError::NotFinite(c, p, e));
@@ -232,7 +233,7 @@ pub(super) fn read_rows(
 ) -> Result<()> {
     let mut left = h.natoms;
     let base = sinks.first().map_or(0, |k| k.len());
-    // the pieces of the block read ahead, cut while the previous block was parsed
+    // the pieces of the next window of a mapped file, counted while this one was parsed
     let mut next_pieces: Option<Vec<Piece>> = None;
     while left > 0 {
         // rows that fit the reserved memory of every numeric column
@@ -280,10 +281,7 @@ pub(super) fn read_rows(
         let (mut p, end) = (s.chunks.start, s.chunks.end);
         let mut done = 0usize;
         let mut failure = None;
-        // the next block, when it was read while this one was parsed: (consumed up to,
-        // length, source exhausted)
-        let mut adopted = None;
-        let (buf, mut ahead) = s.chunks.split_ahead();
+        let buf = s.chunks.data();
         if let Some(last) = memchr::memrchr(b'\n', &buf[p..]) {
             // every line that starts before `limit` ends inside the buffer
             let limit = p + last + 1;
@@ -298,45 +296,26 @@ pub(super) fn read_rows(
                 None
             };
             if let Some(pieces) = pieces {
-                let more = (rows_of(&pieces) as u64) < left;
-                if let (true, Next::Mapped(next)) = (more, &ahead) {
-                    // the frame goes on past this block: the pool counts the lines of the next
-                    // block in the same pass as it parses this one
-                    let lim =
-                        memchr::memrchr(b'\n', &next[limit..]).map_or(limit, |k| limit + k + 1);
-                    let ends =
-                        (lim - limit >= PARALLEL_BYTES).then(|| cut_points(next, limit, lim));
-                    let counts;
-                    (done, p, failure, counts) =
-                        parse_and_count(buf, &pieces, &slots, next, ends.as_deref().unwrap_or(&[]));
-                    next_pieces = ends.map(|e| pieces_of(&e, &counts));
-                } else if let (true, Next::Read(ahead)) = (more, &mut ahead) {
-                    // the frame goes on past this block: read and cut the next one on this
-                    // thread while the pool parses this one
-                    let shared = SharedSlots(&slots);
-                    let mut parsed = None;
-                    let mut read = None;
-                    rayon::in_place_scope(|sc| {
-                        sc.spawn(|_| {
-                            let (d, q, f, _) =
-                                parse_and_count(buf, &pieces, shared.slots(), buf, &[]);
-                            parsed = Some((d, q, f));
-                        });
-                        read = Some(ahead.read(&buf[limit..]).map(|(len, eof)| {
-                            let b = &ahead.bytes()[..len];
-                            let lim = memchr::memrchr(b'\n', b).map_or(0, |k| k + 1);
-                            (len, eof, cut_lines(b, 0, lim, false))
-                        }));
-                    });
-                    (done, p, failure) = parsed.expect("the parse ran");
-                    if failure.is_none() {
-                        adopted = Some(read.expect("the read ran").map(|(len, eof, pc)| {
-                            next_pieces = pc;
-                            (limit, len, eof)
-                        }));
+                let next = s.chunks.lookahead();
+                match next.filter(|_| (rows_of(&pieces) as u64) < left) {
+                    Some(next) => {
+                        // the frame goes on past this window: the pool counts the lines of
+                        // the next one in the same pass as it parses this one
+                        let lim =
+                            memchr::memrchr(b'\n', &next[limit..]).map_or(limit, |k| limit + k + 1);
+                        let ends =
+                            (lim - limit >= PARALLEL_BYTES).then(|| cut_points(next, limit, lim));
+                        let counts;
+                        (done, p, failure, counts) = parse_and_count(
+                            buf,
+                            &pieces,
+                            &slots,
+                            next,
+                            ends.as_deref().unwrap_or(&[]),
+                        );
+                        next_pieces = ends.map(|e| pieces_of(&e, &counts));
                     }
-                } else {
-                    (done, p, failure, _) = parse_and_count(buf, &pieces, &slots, buf, &[]);
+                    None => (done, p, failure, _) = parse_and_count(buf, &pieces, &slots, buf, &[]),
                 }
             }
             while failure.is_none() && done < batch && p < limit {
@@ -366,12 +345,6 @@ pub(super) fn read_rows(
         s.chunks.start = p;
         s.chunks.line += done as u64;
         left -= done as u64;
-        if let Some(a) = adopted {
-            let (from, len, eof) =
-                a.map_err(|e| Error::parse(&s.path, s.chunks.line, e.to_string()))?;
-            s.chunks.adopt_ahead(from, len, eof);
-            continue;
-        }
         if let Some((e, start, line)) = failure {
             for k in sinks.iter_mut() {
                 k.truncate(base);
@@ -427,29 +400,21 @@ fn rows_of(pieces: &[Piece]) -> usize {
     pieces.last().map_or(0, |pc| pc.row0 + pc.rows)
 }
 
-/// Splits the complete lines `buf[p..limit]` at line ends into one piece per thread, when
+/// Splits the complete lines `buf[p..limit]` at line ends into pieces for the threads, when
 /// there are threads to use and the block is big enough to pay for them; the lines are
 /// counted on the pool. The caller parses the pieces only when every line is a row of its
 /// batch (a block where the frame ends is parsed in order: the next frame's header follows
 /// the last row).
 fn split_for_threads(buf: &[u8], p: usize, limit: usize) -> Option<Vec<Piece>> {
-    cut_lines(buf, p, limit, true)
-}
-
-/// [`split_for_threads`], counting the lines on the pool (`parallel`) or on this thread (the
-/// reading thread does it for the next block while the pool parses the current one).
-fn cut_lines(buf: &[u8], p: usize, limit: usize, parallel: bool) -> Option<Vec<Piece>> {
     use rayon::prelude::*;
     if rayon::current_num_threads() < 2 || limit - p < PARALLEL_BYTES {
         return None;
     }
     let ends = cut_points(buf, p, limit);
-    let count = |w: &[usize]| memchr::memchr_iter(b'\n', &buf[w[0]..w[1]]).count();
-    let rows: Vec<usize> = if parallel {
-        ends.par_windows(2).map(count).collect()
-    } else {
-        ends.windows(2).map(count).collect()
-    };
+    let rows: Vec<usize> = ends
+        .par_windows(2)
+        .map(|w| memchr::memchr_iter(b'\n', &buf[w[0]..w[1]]).count())
+        .collect();
     Some(pieces_of(&ends, &rows))
 }
 

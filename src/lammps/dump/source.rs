@@ -15,6 +15,10 @@ use flate2::read::MultiGzDecoder;
 
 use crate::error::{Error, Result};
 
+/// The first bytes of a gzip member and of a zstd frame.
+const GZIP_MAGIC: [u8; 2] = [0x1f, 0x8b];
+const ZSTD_MAGIC: [u8; 4] = [0x28, 0xb5, 0x2f, 0xfd];
+
 /// Size of each read from the source.
 const BLOCK: usize = 1 << 20;
 /// Longest line accepted; a longer one means the file is not a dump.
@@ -44,7 +48,7 @@ pub(crate) fn open_file(path: &Path) -> Result<Stream> {
     }
     let head = head[..n].to_vec();
     let size = f.metadata().ok().map(|m| m.len());
-    let compressed = head.starts_with(&[0x1f, 0x8b]) || head.starts_with(&[0x28, 0xb5, 0x2f, 0xfd]);
+    let compressed = head.starts_with(&GZIP_MAGIC) || head.starts_with(&ZSTD_MAGIC);
     if !compressed && size.is_some_and(|s| s >= MAP_MIN) {
         // SAFETY: the map is only read. A file truncated by another process while it is read
         // would fault; dumps are written once and read after
@@ -68,7 +72,7 @@ pub(crate) fn is_gzip_file(path: &Path) -> Result<bool> {
     let mut f = File::open(path).map_err(|e| Error::io(path, e))?;
     let mut head = [0u8; 2];
     let n = f.read(&mut head).map_err(|e| Error::io(path, e))?;
-    Ok(n == 2 && head == [0x1f, 0x8b])
+    Ok(n == 2 && head == GZIP_MAGIC)
 }
 
 /// A stream over bytes in memory (gzip recognised by its magic bytes).
@@ -84,7 +88,7 @@ fn stream_from(
     src: Box<dyn Read + Send>,
     size: Option<u64>,
 ) -> Result<Stream> {
-    if head.starts_with(&[0x28, 0xb5, 0x2f, 0xfd]) {
+    if head.starts_with(&ZSTD_MAGIC) {
         return Err(Error::parse(
             &path,
             1,
@@ -92,7 +96,7 @@ fn stream_from(
              dump custom/gz",
         ));
     }
-    let gz = head.starts_with(&[0x1f, 0x8b]);
+    let gz = head.starts_with(&GZIP_MAGIC);
     let src: Box<dyn Read + Send> = if gz {
         Box::new(GzThread::spawn(src))
     } else {
@@ -217,8 +221,6 @@ pub(crate) struct Chunks {
     /// Bytes asked of the source per read (smaller for small inputs, so that a short file
     /// does not cost a big zeroed buffer).
     block: usize,
-    /// The block after `buf`, read while `buf` is parsed ([`Chunks::split_ahead`]).
-    spare: Vec<u8>,
 }
 
 /// Bytes of a mapped file added to the window at each [`Chunks::fill`]: larger than [`BLOCK`]
@@ -257,61 +259,6 @@ impl Mapped {
 
 const PAGE: usize = 4096;
 
-/// What follows the current block of [`Chunks`].
-pub(crate) enum Next<'a> {
-    /// To be read (into the spare buffer).
-    Read(Ahead<'a>),
-    /// A mapped file's bytes up to the end of the next block, which the next
-    /// [`Chunks::fill`] adds to the window.
-    Mapped(&'a [u8]),
-}
-
-/// The next block, read into [`Chunks`]'s spare buffer while the current one is parsed.
-pub(crate) struct Ahead<'a> {
-    src: &'a mut (dyn Read + Send),
-    spare: &'a mut Vec<u8>,
-    eof: bool,
-    block: usize,
-}
-
-impl Ahead<'_> {
-    /// Copies `tail` (the current block's last, incomplete line) to the front of the spare
-    /// buffer and fills the rest with one block from the source, as [`Chunks::fill`] would
-    /// after consuming everything before the tail. Returns the valid length and whether the
-    /// source is exhausted.
-    pub(crate) fn read(&mut self, tail: &[u8]) -> io::Result<(usize, bool)> {
-        let want = tail.len() + self.block;
-        if self.spare.len() < want + 1 {
-            self.spare.resize(want + 1, 0);
-        }
-        self.spare[..tail.len()].copy_from_slice(tail);
-        let mut end = tail.len();
-        if self.eof {
-            return Ok((end, true));
-        }
-        while end < want {
-            match self.src.read(&mut self.spare[end..want]) {
-                Ok(0) => {
-                    if end > 0 && self.spare[end - 1] != b'\n' {
-                        self.spare[end] = b'\n';
-                        end += 1;
-                    }
-                    return Ok((end, true));
-                }
-                Ok(k) => end += k,
-                Err(e) if e.kind() == io::ErrorKind::Interrupted => {}
-                Err(e) => return Err(e),
-            }
-        }
-        Ok((end, false))
-    }
-
-    /// The block just read.
-    pub(crate) fn bytes(&self) -> &[u8] {
-        self.spare
-    }
-}
-
 impl Chunks {
     pub(crate) fn new(src: Box<dyn Read + Send>) -> Self {
         Chunks {
@@ -324,7 +271,6 @@ impl Chunks {
             line: 1,
             consumed: 0,
             block: BLOCK,
-            spare: Vec::new(),
         }
     }
 
@@ -345,31 +291,12 @@ impl Chunks {
         }
     }
 
-    /// The current block (`data()`) to parse and, beside it, the next one: read on another
-    /// thread while this one is parsed, or (a mapped file) already in memory.
-    pub(crate) fn split_ahead(&mut self) -> (&[u8], Next<'_>) {
-        if let Some(m) = &self.map {
-            let next = (self.end + self.block).min(m.map.len());
-            return (&m.map[..self.end], Next::Mapped(&m.map[..next]));
-        }
-        let ahead = Ahead {
-            src: &mut *self.src,
-            spare: &mut self.spare,
-            eof: self.eof,
-            block: self.block,
-        };
-        (&self.buf[..self.end], Next::Read(ahead))
-    }
-
-    /// Makes the block that [`Ahead::read`] returned current: everything before `from` in
-    /// the old block is consumed, and the spare buffer now holds the rest and `len` bytes in
-    /// all.
-    pub(crate) fn adopt_ahead(&mut self, from: usize, len: usize, eof: bool) {
-        std::mem::swap(&mut self.buf, &mut self.spare);
-        self.consumed += from as u64;
-        self.start = 0;
-        self.end = len;
-        self.eof = eof;
+    /// A mapped file's bytes up to the end of the window that the next [`Chunks::fill`]
+    /// makes (`None` for other sources, whose next block is not read yet).
+    pub(crate) fn lookahead(&self) -> Option<&[u8]> {
+        self.map
+            .as_ref()
+            .map(|m| &m.map[..(self.end + self.block).min(m.map.len())])
     }
 
     /// Reads in blocks no bigger than a source of `size` bytes needs.
