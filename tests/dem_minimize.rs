@@ -386,3 +386,74 @@ fn a_held_cell_that_cannot_reach_the_target_is_refused() {
     assert_eq!(s["halted"], true);
     assert_eq!(s["steps"], 0, "{s}");
 }
+
+/// `bench minimize` times a jam where its checkpoint left it: every thread count continues the
+/// saved state for the asked evaluations, the same count twice does the same work (the state is
+/// continued bit for bit), the checkpoint is only read, and a halted jam is refused.
+#[test]
+fn bench_minimize_continues_a_checkpoint_and_leaves_it_alone() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = generate(dir.path(), "2", "600", "0.3");
+    let out_dir = dir.path().join("part").display().to_string();
+    let out = powerjam(&[
+        "jam",
+        &data,
+        "--protocol",
+        "minimize",
+        "--max-evaluations",
+        "150",
+        "-o",
+        &out_dir,
+    ]);
+    let ckpt = dir.path().join("part/checkpoint.bin");
+    assert!(ckpt.exists(), "{}", String::from_utf8_lossy(&out.stderr));
+    let before = std::fs::read(&ckpt).unwrap();
+    let ck = ckpt.display().to_string();
+    let out = powerjam(&[
+        "bench",
+        "minimize",
+        &ck,
+        "--evaluations",
+        "40",
+        "--threads",
+        "1,1,2",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let rows: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let rows = rows.as_array().unwrap();
+    assert_eq!(rows.len(), 3);
+    for r in rows {
+        let e = r["evaluations"].as_u64().unwrap();
+        // the last iteration may need a few line-search trials past the asked count
+        assert!((40..40 + 30).contains(&e), "{r}");
+        assert_eq!(r["particles"], 600);
+        for k in ["force_ms", "neighbor_ms", "lbfgs_ms", "other_ms"] {
+            assert!(r[k].as_f64().unwrap() >= 0.0, "{r}");
+        }
+    }
+    for k in ["evaluations", "iterations", "neighbor_builds"] {
+        assert_eq!(rows[0][k], rows[1][k], "one thread twice: {k}");
+    }
+    assert_eq!(
+        std::fs::read(&ckpt).unwrap(),
+        before,
+        "the checkpoint was written"
+    );
+    // a jam that has halted has nothing left to time
+    let done = dir.path().join("done").display().to_string();
+    let out = powerjam(&["jam", &data, "--protocol", "minimize", "-o", &done]);
+    assert!(out.status.success());
+    let out = powerjam(&[
+        "bench",
+        "minimize",
+        &dir.path().join("done/checkpoint.bin").display().to_string(),
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("has halted"), "{err}");
+}

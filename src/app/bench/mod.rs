@@ -6,6 +6,7 @@ use clap::Subcommand;
 pub mod contacts;
 pub mod dem;
 pub mod dump;
+pub mod minimize;
 pub mod place;
 pub mod sq;
 
@@ -28,6 +29,8 @@ pub enum What {
     Contacts(contacts::Args),
     /// Native DEM engine throughput.
     Dem(dem::Args),
+    /// Cost of one evaluation of the minimiser, continued from a checkpoint.
+    Minimize(minimize::Args),
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -37,5 +40,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         What::Sq(a) => sq::run(a),
         What::Contacts(a) => contacts::run(a),
         What::Dem(a) => dem::run(a),
+        What::Minimize(a) => minimize::run(a),
     }
 }

@@ -304,6 +304,26 @@ impl MinimizeState {
     pub fn iterations(&self) -> u64 {
         self.iterations
     }
+    /// Force evaluations done.
+    pub fn evaluations(&self) -> u64 {
+        self.evaluations
+    }
+    /// Neighbor-list builds done.
+    pub fn builds(&self) -> u64 {
+        self.builds
+    }
+    /// True once the halt test has passed.
+    pub fn halted(&self) -> bool {
+        self.halted
+    }
+    /// Particles.
+    pub fn len(&self) -> usize {
+        self.diam.len()
+    }
+    /// Never true for a state of a minimiser (it has particles).
+    pub fn is_empty(&self) -> bool {
+        self.diam.is_empty()
+    }
 }
 
 /// The result of a minimisation jam.
