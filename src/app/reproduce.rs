@@ -56,6 +56,11 @@ pub struct Args {
     /// large particles (the default runs the three smallest rows at the paper's N).
     #[arg(long, default_value_t = 660_000)]
     pub max_particles: usize,
+    /// A row that needs more than --max-particles even with a single large particle runs with
+    /// one when that takes at most this many (the smallest system that keeps its λ); the
+    /// systems of the other rows are those of --max-particles alone.
+    #[arg(long)]
+    pub max_one_large: Option<usize>,
     /// Threads of the minimiser (S(q) uses every core).
     #[arg(long, default_value_t = 2)]
     pub threads: usize,
@@ -281,6 +286,23 @@ pub const TABLE1: [PaperRow; 15] = [
     ),
 ];
 
+/// Table 1's systems under the size limits: each row's system (the paper's N, or fewer large
+/// particles where that exceeds `max_particles`), or, where even one large particle needs more
+/// than `max_particles` (and more than `max_one_large`, when given), the row and the N it needs.
+pub fn table1_plan(
+    max_particles: usize,
+    max_one_large: Option<usize>,
+) -> anyhow::Result<Vec<Result<System, (PaperRow, usize)>>> {
+    let limit = max_one_large.unwrap_or(0).max(max_particles);
+    TABLE1
+        .iter()
+        .map(|r| {
+            let s = System::from_paper(r, max_particles)?;
+            Ok(if s.n > limit { Err((*r, s.n)) } else { Ok(s) })
+        })
+        .collect()
+}
+
 /// A system to run: the size distribution and the particle-count rule's inputs.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct System {
@@ -426,21 +448,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         "--max-particles {}: a system needs at least 100 particles",
         args.max_particles
     );
-    // (system to run, or the smallest N it would need where that exceeds --max-particles)
-    let plan: Vec<Result<System, (PaperRow, usize)>> = if args.quick {
+    let limit = args.max_one_large.unwrap_or(0).max(args.max_particles);
+    let plan = if args.quick {
         quick_systems()?.into_iter().map(Ok).collect()
     } else {
-        TABLE1
-            .iter()
-            .map(|r| {
-                let s = System::from_paper(r, args.max_particles)?;
-                Ok(if s.n > args.max_particles {
-                    Err((*r, s.n))
-                } else {
-                    Ok(s)
-                })
-            })
-            .collect::<anyhow::Result<_>>()?
+        table1_plan(args.max_particles, args.max_one_large)?
     };
     std::fs::create_dir_all(&args.output)
         .with_context(|| format!("cannot create {}", args.output.display()))?;
@@ -451,18 +463,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             Err((paper, n_min)) => {
                 eprintln!(
                     "[{}/{}] {}d β = {} λ = {}: not run (one large particle at λ needs N = \
-                     {n_min} > --max-particles {})",
+                     {n_min} > {limit}, the limit of --max-particles and --max-one-large)",
                     k + 1,
                     plan.len(),
                     paper.d,
                     paper.beta,
                     paper.lambda,
-                    args.max_particles
                 );
                 entries.push(Entry::OutOfReach {
                     paper: *paper,
                     n_min: *n_min,
-                    max_particles: args.max_particles,
+                    max_particles: limit,
                 });
                 write_tables(&args.output, &entries)?;
                 continue;
@@ -814,8 +825,8 @@ fn write_tables(out: &Path, entries: &[Entry]) -> anyhow::Result<()> {
                 lambda: paper.lambda,
                 n: *n_min,
                 size: format!(
-                    "not run: one large particle at λ = {} needs N = {n_min} > --max-particles \
-                     {max_particles}",
+                    "not run: one large particle at λ = {} needs N = {n_min} > {max_particles} \
+                     (--max-particles, --max-one-large)",
                     paper.lambda
                 ),
                 ..SystemLine::default()
@@ -957,4 +968,42 @@ fn df_against_beta(d: usize, results: &[SystemResult]) -> crate::plot::Chart {
         chart.push(series("powerjam (reduced N)", ours, 0));
     }
     chart
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `--max-one-large` brings in only the rows that `--max-particles` leaves out, each at one
+    /// large particle; every other row keeps the system `--max-particles` gives it (so finished
+    /// systems are reused when the limit is raised).
+    #[test]
+    fn one_large_particle_limit_adds_rows_and_keeps_the_others() {
+        let base = table1_plan(40_000, None).unwrap();
+        let more = table1_plan(40_000, Some(70_000)).unwrap();
+        let mut added = 0;
+        for (a, b) in base.iter().zip(&more) {
+            match (a, b) {
+                (Ok(x), Ok(y)) => assert_eq!((x.n, x.n_big), (y.n, y.n_big)),
+                (Err((_, need)), Ok(y)) => {
+                    assert!(*need > 40_000 && *need <= 70_000);
+                    assert_eq!((y.n, y.n_big, y.multiplier), (*need, 1, 1.0));
+                    added += 1;
+                }
+                (Err((_, x)), Err((_, y))) => assert!(x == y && *y > 70_000),
+                (Ok(_), Err(_)) => panic!("a row that ran without the option is dropped"),
+            }
+        }
+        // 2d β = 2.9 λ = 100 (61,629), 3d β = 2.75 λ = 150 (68,448) and both 3d β = 3.3 λ = 50
+        // rows (64,554)
+        assert_eq!(added, 4);
+        let ns: Vec<usize> = more
+            .iter()
+            .filter_map(|p| p.as_ref().ok())
+            .map(|s| s.n)
+            .collect();
+        for n in [61_629, 68_448, 64_554] {
+            assert!(ns.contains(&n), "{n} not planned: {ns:?}");
+        }
+    }
 }
