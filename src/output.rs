@@ -20,16 +20,7 @@ where
     F: FnOnce(&mut BufWriter<&mut fs::File>) -> std::io::Result<()>,
 {
     let dir = output_folder(path)?;
-    let mut tmp = tempfile::Builder::new()
-        .prefix(&format!(
-            ".{}.",
-            path.file_name()
-                .map(|s| s.to_string_lossy())
-                .unwrap_or_default()
-        ))
-        .suffix(".tmp")
-        .tempfile_in(dir)
-        .map_err(|e| Error::io(path, e))?;
+    let mut tmp = temp_beside(path, dir).map_err(|e| Error::io(path, e))?;
     {
         let file = tmp.as_file_mut();
         let mut w = BufWriter::with_capacity(1 << 20, file);
@@ -39,6 +30,25 @@ where
     tmp.as_file().sync_all().map_err(|e| Error::io(path, e))?;
     tmp.persist(path).map_err(|e| Error::io(path, e.error))?;
     Ok(())
+}
+
+/// Creates the temporary file of an atomic write of `path` in `dir`: hidden, named after it,
+/// with the permissions a plain `File::create` gives (`0o666` less the umask; a temporary
+/// file's own default, owner-only, would leave results that collaborators cannot read).
+pub fn temp_beside(path: &Path, dir: &Path) -> std::io::Result<tempfile::NamedTempFile> {
+    let name = path
+        .file_name()
+        .map(|s| s.to_string_lossy().to_string())
+        .unwrap_or_default();
+    let prefix = format!(".{name}.");
+    let mut b = tempfile::Builder::new();
+    b.prefix(&prefix).suffix(".tmp");
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        b.permissions(fs::Permissions::from_mode(0o666));
+    }
+    b.tempfile_in(dir)
 }
 
 /// The folder `path` will be written in (its parent, or `.`), which must exist: the temporary
@@ -144,6 +154,21 @@ mod tests {
         );
         write_atomic(&p, |w| writeln!(w, "ok")).unwrap();
         assert_eq!(fs::read_to_string(&p).unwrap(), "ok\n");
+    }
+
+    /// A result written atomically gets what a plain `File::create` would give it (0o666 less
+    /// the umask), not a temporary file's owner-only mode.
+    #[cfg(unix)]
+    #[test]
+    fn atomic_write_has_the_permissions_of_a_plain_create() {
+        use std::os::unix::fs::PermissionsExt;
+        let dir = tempfile::tempdir().unwrap();
+        let plain = dir.path().join("plain.csv");
+        fs::File::create(&plain).unwrap();
+        let ours = dir.path().join("ours.csv");
+        write_atomic(&ours, |w| w.write_all(b"a,b\n")).unwrap();
+        let mode = |p: &Path| fs::metadata(p).unwrap().permissions().mode() & 0o777;
+        assert_eq!(mode(&ours), mode(&plain));
     }
 
     #[test]

@@ -169,21 +169,13 @@ impl DumpWriter {
             Some(p) if !p.as_os_str().is_empty() => p,
             _ => Path::new("."),
         };
-        let name = path
-            .file_name()
-            .map(|s| s.to_string_lossy().to_string())
-            .unwrap_or_default();
-        let tmp = tempfile::Builder::new()
-            .prefix(&format!(".{name}."))
-            .suffix(".tmp")
-            .tempfile_in(dir)
-            .map_err(|e| {
-                let msg = format!("cannot write in output folder {}: {e}", dir.display());
-                Error::io(path, std::io::Error::new(e.kind(), msg))
-            })?;
+        let tmp = crate::output::temp_beside(path, dir).map_err(|e| {
+            let msg = format!("cannot write in output folder {}: {e}", dir.display());
+            Error::io(path, std::io::Error::new(e.kind(), msg))
+        })?;
         let (file, tmp) = tmp.into_parts();
         let bw = BufWriter::with_capacity(1 << 20, file);
-        let sink = if name.ends_with(".gz") {
+        let sink = if path.to_string_lossy().ends_with(".gz") {
             Sink::Gz(Box::new(GzEncoder::new(bw, flate2::Compression::new(6))))
         } else {
             Sink::Plain(bw)
