@@ -475,7 +475,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                     n_min: *n_min,
                     max_particles: limit,
                 });
-                write_tables(&args.output, &entries)?;
+                write_tables(&args.output, &entries, &plan[k + 1..], limit)?;
                 continue;
             }
         };
@@ -490,15 +490,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             s.n
         );
         let done = dir.join("system.json");
-        let r = if done.is_file() {
+        let r = if let Some(r) = finished(&args.output, s)? {
             eprintln!("{tag}: done earlier ({})", done.display());
-            let text = std::fs::read_to_string(&done)
-                .with_context(|| format!("cannot read {}", done.display()))?;
-            let mut r: SystemResult =
-                serde_json::from_str(&text).with_context(|| format!("{}", done.display()))?;
-            // two rows of Table 1 reduced to the same system share its folder, not their
-            // paper values
-            r.system.paper = s.paper;
             r
         } else {
             let r = run_system(s, &dir, args.threads, &tag)
@@ -507,14 +500,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             r
         };
         entries.push(Entry::Done(Box::new(r)));
-        // the table grows with every system, so a stopped run leaves the rows it finished
-        write_tables(&args.output, &entries)?;
+        // the tables are rewritten after every system, so a stopped run leaves the rows it
+        // finished and lists the others as pending
+        write_tables(&args.output, &entries, &plan[k + 1..], limit)?;
     }
     let results: Vec<SystemResult> = entries
         .into_iter()
         .filter_map(|e| match e {
             Entry::Done(r) => Some(*r),
-            Entry::OutOfReach { .. } => None,
+            Entry::OutOfReach { .. } | Entry::Pending(_) => None,
         })
         .collect();
     // the same system twice (two reduced rows) is one curve in the figures
@@ -661,6 +655,8 @@ fn run_system(s: &System, dir: &Path, threads: usize, tag: &str) -> anyhow::Resu
 /// A row of Table 1 as this run leaves it.
 enum Entry {
     Done(Box<SystemResult>),
+    /// Planned and not finished: the run stopped before it, or it is in flight.
+    Pending(System),
     /// One large particle at the paper's λ needs `n_min` particles, more than allowed.
     OutOfReach {
         paper: PaperRow,
@@ -736,7 +732,50 @@ impl SystemLine {
     }
 }
 
-fn write_tables(out: &Path, entries: &[Entry]) -> anyhow::Result<()> {
+/// The result of `s` when its folder in `out` is complete (its `system.json` written).
+fn finished(out: &Path, s: &System) -> anyhow::Result<Option<SystemResult>> {
+    let done = out.join(s.name()).join("system.json");
+    if !done.is_file() {
+        return Ok(None);
+    }
+    let text = std::fs::read_to_string(&done)
+        .with_context(|| format!("cannot read {}", done.display()))?;
+    let mut r: SystemResult =
+        serde_json::from_str(&text).with_context(|| format!("{}", done.display()))?;
+    // two rows of Table 1 reduced to the same system share its folder, not their paper values
+    r.system.paper = s.paper;
+    Ok(Some(r))
+}
+
+/// A system of the plan or the row it could not hold.
+type Planned = Result<System, (PaperRow, usize)>;
+
+/// Writes `table1.csv` and `systems.csv`: the rows finished or refused so far, then those of
+/// the plan still `ahead` (finished by an earlier run, pending, or out of reach), so that every
+/// row of the plan has a line whenever the run stops.
+fn write_tables(
+    out: &Path,
+    entries: &[Entry],
+    ahead: &[Planned],
+    limit: usize,
+) -> anyhow::Result<()> {
+    let later: Vec<Entry> = ahead
+        .iter()
+        .map(|p| {
+            Ok(match p {
+                Ok(s) => match finished(out, s)? {
+                    Some(r) => Entry::Done(Box::new(r)),
+                    None => Entry::Pending(s.clone()),
+                },
+                Err((paper, n_min)) => Entry::OutOfReach {
+                    paper: *paper,
+                    n_min: *n_min,
+                    max_particles: limit,
+                },
+            })
+        })
+        .collect::<anyhow::Result<_>>()?;
+    let entries: Vec<&Entry> = entries.iter().chain(&later).collect();
     let rows: Vec<TableLine> = entries
         .iter()
         .map(|e| match e {
@@ -769,6 +808,20 @@ fn write_tables(out: &Path, entries: &[Entry]) -> anyhow::Result<()> {
                 d_f: None,
                 d_f_err: None,
                 protocol: "not run".into(),
+                wall_s: None,
+            },
+            Entry::Pending(sys) => TableLine {
+                d: sys.d,
+                beta: sys.beta,
+                lambda: sys.lambda,
+                N: sys.n,
+                L_over_lambda_sigma: None,
+                rho: None,
+                rho_NR: None,
+                phi_R: None,
+                d_f: None,
+                d_f_err: None,
+                protocol: "pending".into(),
                 wall_s: None,
             },
         })
@@ -832,6 +885,19 @@ fn write_tables(out: &Path, entries: &[Entry]) -> anyhow::Result<()> {
                 ..SystemLine::default()
             }
             .paper(Some(paper)),
+            Entry::Pending(sys) => SystemLine {
+                d: sys.d,
+                beta: sys.beta,
+                lambda: sys.lambda,
+                n: sys.n,
+                n_big: Some(sys.n_big),
+                multiplier: Some(sys.multiplier),
+                size: "pending: not finished (in flight, or the run stopped before it; \
+                       `reproduce` resumes it)"
+                    .into(),
+                ..SystemLine::default()
+            }
+            .paper(sys.paper.as_ref()),
         })
         .collect();
     crate::output::write_csv(&out.join("systems.csv"), &lines)?;
@@ -1004,6 +1070,60 @@ mod tests {
             .collect();
         for n in [61_629, 68_448, 64_554] {
             assert!(ns.contains(&n), "{n} not planned: {ns:?}");
+        }
+    }
+
+    /// Before any system has finished, the tables already hold every row of the plan: the
+    /// planned systems as pending with their N, the others as not run with the N they need.
+    #[test]
+    fn tables_list_every_row_while_systems_are_pending() {
+        let dir = tempfile::tempdir().unwrap();
+        let plan = table1_plan(40_000, None).unwrap();
+        write_tables(dir.path(), &[], &plan, 40_000).unwrap();
+        let mut table = csv::Reader::from_path(dir.path().join("table1.csv")).unwrap();
+        let rows: Vec<csv::StringRecord> = table.records().map(|r| r.unwrap()).collect();
+        assert_eq!(rows.len(), TABLE1.len());
+        for (r, p) in rows.iter().zip(&plan) {
+            let (n, protocol) = match p {
+                Ok(s) => (s.n, "pending"),
+                Err((_, need)) => (*need, "not run"),
+            };
+            assert_eq!(&r[3], n.to_string().as_str(), "{r:?}");
+            assert_eq!(&r[10], protocol, "{r:?}");
+            assert!(r[5].is_empty(), "{r:?}");
+        }
+        let systems = std::fs::read_to_string(dir.path().join("systems.csv")).unwrap();
+        assert_eq!(
+            systems.matches("pending: not finished").count(),
+            7,
+            "{systems}"
+        );
+        // a system an earlier run finished is reported from its folder wherever it comes
+        let name = "3d-beta3.3-lambda32-n23123";
+        let kept = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("docs/reproduction")
+            .join(name);
+        std::fs::create_dir(dir.path().join(name)).unwrap();
+        std::fs::copy(
+            kept.join("system.json"),
+            dir.path().join(name).join("system.json"),
+        )
+        .unwrap();
+        write_tables(dir.path(), &[], &plan, 40_000).unwrap();
+        let mut table = csv::Reader::from_path(dir.path().join("table1.csv")).unwrap();
+        let done: Vec<csv::StringRecord> = table
+            .records()
+            .map(|r| r.unwrap())
+            .filter(|r| &r[10] == "minimize")
+            .collect();
+        // both λ = 32 rows of Table 1 share that system
+        assert_eq!(done.len(), 2);
+        for r in &done {
+            assert_eq!((&r[2], &r[3]), ("32.0", "23123"), "{r:?}");
+            assert!(
+                (r[5].parse::<f64>().unwrap() - 0.8233).abs() < 1e-4,
+                "{r:?}"
+            );
         }
     }
 }
