@@ -141,7 +141,10 @@ fn full_reproduction_states_the_rows_out_of_reach() {
     assert_eq!(err.matches("not run").count(), paper.len(), "{err}");
     let (head, srows) = table(&out.join("systems.csv"));
     let size = head.iter().position(|h| h == "size").unwrap();
-    assert!(srows
-        .iter()
-        .all(|s| s[size].contains("--max-particles 100")));
+    assert!(
+        srows
+            .iter()
+            .all(|s| s[size].contains("> 100 (--max-particles, --max-one-large)")),
+        "{srows:?}"
+    );
 }
