@@ -684,6 +684,26 @@ struct TableLine {
     wall_s: Option<f64>,
 }
 
+impl TableLine {
+    /// A row with its measured columns empty (not run, or not finished).
+    fn unmeasured(d: usize, beta: f64, lambda: f64, n: usize, protocol: &str) -> Self {
+        TableLine {
+            d,
+            beta,
+            lambda,
+            N: n,
+            L_over_lambda_sigma: None,
+            rho: None,
+            rho_NR: None,
+            phi_R: None,
+            d_f: None,
+            d_f_err: None,
+            protocol: protocol.into(),
+            wall_s: None,
+        }
+    }
+}
+
 /// `systems.csv`: each system's size choice, fits and the paper's values beside ours.
 #[derive(Serialize, Default)]
 struct SystemLine {
@@ -796,34 +816,12 @@ fn write_tables(
                     wall_s: Some(t.wall_s),
                 }
             }
-            Entry::OutOfReach { paper, n_min, .. } => TableLine {
-                d: paper.d,
-                beta: paper.beta,
-                lambda: paper.lambda,
-                N: *n_min,
-                L_over_lambda_sigma: None,
-                rho: None,
-                rho_NR: None,
-                phi_R: None,
-                d_f: None,
-                d_f_err: None,
-                protocol: "not run".into(),
-                wall_s: None,
-            },
-            Entry::Pending(sys) => TableLine {
-                d: sys.d,
-                beta: sys.beta,
-                lambda: sys.lambda,
-                N: sys.n,
-                L_over_lambda_sigma: None,
-                rho: None,
-                rho_NR: None,
-                phi_R: None,
-                d_f: None,
-                d_f_err: None,
-                protocol: "pending".into(),
-                wall_s: None,
-            },
+            Entry::OutOfReach { paper, n_min, .. } => {
+                TableLine::unmeasured(paper.d, paper.beta, paper.lambda, *n_min, "not run")
+            }
+            Entry::Pending(sys) => {
+                TableLine::unmeasured(sys.d, sys.beta, sys.lambda, sys.n, "pending")
+            }
         })
         .collect();
     crate::output::write_csv(&out.join("table1.csv"), &rows)?;
