@@ -288,12 +288,9 @@ pub const TABLE1: [PaperRow; 15] = [
 
 /// Table 1's systems under the size limits: each row's system (the paper's N, or fewer large
 /// particles where that exceeds `max_particles`), or, where even one large particle needs more
-/// than `max_particles` (and more than `max_one_large`, when given), the row and the N it needs.
-pub fn table1_plan(
-    max_particles: usize,
-    max_one_large: Option<usize>,
-) -> anyhow::Result<Vec<Result<System, (PaperRow, usize)>>> {
-    let limit = max_one_large.unwrap_or(0).max(max_particles);
+/// than `limit` (the larger of `--max-particles` and `--max-one-large`), the row and the N it
+/// needs.
+pub fn table1_plan(max_particles: usize, limit: usize) -> anyhow::Result<Vec<Planned>> {
     TABLE1
         .iter()
         .map(|r| {
@@ -452,7 +449,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let plan = if args.quick {
         quick_systems()?.into_iter().map(Ok).collect()
     } else {
-        table1_plan(args.max_particles, args.max_one_large)?
+        table1_plan(args.max_particles, limit)?
     };
     std::fs::create_dir_all(&args.output)
         .with_context(|| format!("cannot create {}", args.output.display()))?;
@@ -473,7 +470,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 entries.push(Entry::OutOfReach {
                     paper: *paper,
                     n_min: *n_min,
-                    max_particles: limit,
                 });
                 write_tables(&args.output, &entries, &plan[k + 1..], limit)?;
                 continue;
@@ -661,7 +657,6 @@ enum Entry {
     OutOfReach {
         paper: PaperRow,
         n_min: usize,
-        max_particles: usize,
     },
 }
 
@@ -790,7 +785,6 @@ fn write_tables(
                 Err((paper, n_min)) => Entry::OutOfReach {
                     paper: *paper,
                     n_min: *n_min,
-                    max_particles: limit,
                 },
             })
         })
@@ -866,17 +860,13 @@ fn write_tables(
                 }
                 .paper(p)
             }
-            Entry::OutOfReach {
-                paper,
-                n_min,
-                max_particles,
-            } => SystemLine {
+            Entry::OutOfReach { paper, n_min } => SystemLine {
                 d: paper.d,
                 beta: paper.beta,
                 lambda: paper.lambda,
                 n: *n_min,
                 size: format!(
-                    "not run: one large particle at λ = {} needs N = {n_min} > {max_particles} \
+                    "not run: one large particle at λ = {} needs N = {n_min} > {limit} \
                      (--max-particles, --max-one-large)",
                     paper.lambda
                 ),
@@ -1043,8 +1033,8 @@ mod tests {
     /// systems are reused when the limit is raised).
     #[test]
     fn one_large_particle_limit_adds_rows_and_keeps_the_others() {
-        let base = table1_plan(40_000, None).unwrap();
-        let more = table1_plan(40_000, Some(70_000)).unwrap();
+        let base = table1_plan(40_000, 40_000).unwrap();
+        let more = table1_plan(40_000, 70_000).unwrap();
         let mut added = 0;
         for (a, b) in base.iter().zip(&more) {
             match (a, b) {
@@ -1076,7 +1066,7 @@ mod tests {
     #[test]
     fn tables_list_every_row_while_systems_are_pending() {
         let dir = tempfile::tempdir().unwrap();
-        let plan = table1_plan(40_000, None).unwrap();
+        let plan = table1_plan(40_000, 40_000).unwrap();
         write_tables(dir.path(), &[], &plan, 40_000).unwrap();
         let mut table = csv::Reader::from_path(dir.path().join("table1.csv")).unwrap();
         let rows: Vec<csv::StringRecord> = table.records().map(|r| r.unwrap()).collect();

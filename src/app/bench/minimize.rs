@@ -83,8 +83,12 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if a.evaluations == 0 || a.repeat == 0 || a.threads.is_empty() {
         bail!("--evaluations, --repeat and --threads must be positive");
     }
-    let (dim, st, _) = checkpoint::load_minimizer(&a.checkpoint)
-        .with_context(|| format!("{}: not a minimiser checkpoint", a.checkpoint.display()))?;
+    let (dim, st, _) = checkpoint::load_minimizer(&a.checkpoint).with_context(|| {
+        format!(
+            "{}: cannot load the minimiser checkpoint",
+            a.checkpoint.display()
+        )
+    })?;
     if st.halted() {
         bail!(
             "{}: the jam in this checkpoint has halted; time a checkpoint of a running jam",
