@@ -61,6 +61,12 @@ pub struct Args {
     /// systems of the other rows are those of --max-particles alone.
     #[arg(long)]
     pub max_one_large: Option<usize>,
+    /// A row whose paper N (the particle-count rule at the paper's multiplier) is at most this
+    /// runs at that N even above --max-particles; every other row keeps the system of
+    /// --max-particles and --max-one-large (so finished systems are reused when one row is
+    /// raised to its full N). Default: --max-particles.
+    #[arg(long)]
+    pub max_full: Option<usize>,
     /// Threads of the minimiser (S(q) uses every core).
     #[arg(long, default_value_t = 2)]
     pub threads: usize,
@@ -286,14 +292,22 @@ pub const TABLE1: [PaperRow; 15] = [
     ),
 ];
 
-/// Table 1's systems under the size limits: each row's system (the paper's N, or fewer large
-/// particles where that exceeds `max_particles`), or, where even one large particle needs more
-/// than `limit` (the larger of `--max-particles` and `--max-one-large`), the row and the N it
-/// needs.
-pub fn table1_plan(max_particles: usize, limit: usize) -> anyhow::Result<Vec<Planned>> {
+/// Table 1's systems under the size limits: each row's system (the paper's N where that is at
+/// most `max_full` or `max_particles`, else fewer large particles), or, where even one large
+/// particle needs more than `limit` (the larger of `--max-particles` and `--max-one-large`),
+/// the row and the N it needs.
+pub fn table1_plan(
+    max_particles: usize,
+    limit: usize,
+    max_full: usize,
+) -> anyhow::Result<Vec<Planned>> {
     TABLE1
         .iter()
         .map(|r| {
+            let s = System::from_paper(r, max_particles.max(max_full))?;
+            if s.paper_n() {
+                return Ok(Ok(s));
+            }
             let s = System::from_paper(r, max_particles)?;
             Ok(if s.n > limit { Err((*r, s.n)) } else { Ok(s) })
         })
@@ -347,6 +361,12 @@ impl System {
             n: law.particle_count(n_big, 1.0)?,
             paper: None,
         })
+    }
+
+    /// The system is its paper row at the paper's N (not reduced).
+    fn paper_n(&self) -> bool {
+        self.paper
+            .is_some_and(|p| p.multiplier == self.multiplier && self.n_big == default_n_big(p.d))
     }
 
     fn name(&self) -> String {
@@ -449,7 +469,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let plan = if args.quick {
         quick_systems()?.into_iter().map(Ok).collect()
     } else {
-        table1_plan(args.max_particles, limit)?
+        table1_plan(
+            args.max_particles,
+            limit,
+            args.max_full.unwrap_or(args.max_particles),
+        )?
     };
     std::fs::create_dir_all(&args.output)
         .with_context(|| format!("cannot create {}", args.output.display()))?;
@@ -1033,8 +1057,8 @@ mod tests {
     /// systems are reused when the limit is raised).
     #[test]
     fn one_large_particle_limit_adds_rows_and_keeps_the_others() {
-        let base = table1_plan(40_000, 40_000).unwrap();
-        let more = table1_plan(40_000, 70_000).unwrap();
+        let base = table1_plan(40_000, 40_000, 40_000).unwrap();
+        let more = table1_plan(40_000, 70_000, 40_000).unwrap();
         let mut added = 0;
         for (a, b) in base.iter().zip(&more) {
             match (a, b) {
@@ -1061,12 +1085,36 @@ mod tests {
         }
     }
 
+    /// `--max-full` raises only the rows whose paper N fits to that N; the others keep the
+    /// systems of the smaller limits (the finished reduced systems are reused).
+    #[test]
+    fn full_n_limit_raises_only_the_rows_that_fit() {
+        let base = table1_plan(40_000, 70_000, 40_000).unwrap();
+        let full = table1_plan(40_000, 70_000, 240_000).unwrap();
+        let mut raised = Vec::new();
+        for ((a, b), r) in base.iter().zip(&full).zip(TABLE1.iter()) {
+            match (a, b) {
+                (Ok(x), Ok(y)) if x.n == y.n => assert_eq!(x.n_big, y.n_big),
+                (_, Ok(y)) => {
+                    assert!(y.n <= 240_000 && y.paper_n(), "{y:?}");
+                    // the particle-count rule gives the paper's N within its sampling
+                    assert!((y.n as f64 / r.n as f64 - 1.0).abs() < 0.01, "{y:?} {r:?}");
+                    raised.push((y.d, y.lambda, y.n));
+                }
+                (_, Err((_, need))) => assert!(*need > 70_000, "{b:?}"),
+            }
+        }
+        // only 3d β = 3.3 λ = 32 at L = 5.4 λσ (232,797 in the paper)
+        assert_eq!(raised.len(), 1, "{raised:?}");
+        assert_eq!((raised[0].0, raised[0].1), (3, 32.0));
+    }
+
     /// Before any system has finished, the tables already hold every row of the plan: the
     /// planned systems as pending with their N, the others as not run with the N they need.
     #[test]
     fn tables_list_every_row_while_systems_are_pending() {
         let dir = tempfile::tempdir().unwrap();
-        let plan = table1_plan(40_000, 40_000).unwrap();
+        let plan = table1_plan(40_000, 40_000, 40_000).unwrap();
         write_tables(dir.path(), &[], &plan, 40_000).unwrap();
         let mut table = csv::Reader::from_path(dir.path().join("table1.csv")).unwrap();
         let rows: Vec<csv::StringRecord> = table.records().map(|r| r.unwrap()).collect();
