@@ -307,6 +307,7 @@ fn minimize_in_lammps_and_crossed_resumes_are_refused() {
         String::from_utf8_lossy(&out.stderr)
     );
     let before = std::fs::read(dir.path().join("jam/final.data")).unwrap();
+    let first = summary_of(&dir.path().join("jam"));
     let out = powerjam(&["jam", &data, "--resume", "-o", &out_dir]);
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
@@ -330,6 +331,36 @@ fn minimize_in_lammps_and_crossed_resumes_are_refused() {
         std::fs::read(dir.path().join("jam/final.data")).unwrap(),
         before
     );
+    // the whole run's wall time carries the first process's over the resume
+    let again = summary_of(&dir.path().join("jam"));
+    let total = |s: &serde_json::Value| s["wall_seconds_total"].as_f64().unwrap();
+    assert!(total(&again) >= total(&first), "{first} then {again}");
+    assert!(
+        again["wall_seconds"].as_f64().unwrap() < total(&first),
+        "{again}"
+    );
+    // a checkpoint that does not carry the count (written before it existed) gives no total,
+    // not a short one
+    let ckpt = dir.path().join("jam/checkpoint.bin");
+    let (_, state, _) = powerjam::dem::checkpoint::load_minimizer(&ckpt).unwrap();
+    let m = powerjam::dem::minimize::Minimizer::<2>::from_state(state, 1).unwrap();
+    powerjam::dem::checkpoint::save_minimizer(&m, serde_json::json!({}), &ckpt).unwrap();
+    let out = powerjam(&[
+        "jam",
+        &data,
+        "--protocol",
+        "minimize",
+        "--resume",
+        "-o",
+        &out_dir,
+    ]);
+    assert!(out.status.success());
+    let old = summary_of(&dir.path().join("jam"));
+    assert!(old.get("wall_seconds_total").is_none(), "{old}");
+}
+
+fn summary_of(dir: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap()
 }
 
 #[test]

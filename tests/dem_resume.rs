@@ -68,6 +68,21 @@ fn killed_and_resumed_equals_uninterrupted() {
     let summary: serde_json::Value =
         serde_json::from_slice(&std::fs::read(b.join("summary.json")).unwrap()).unwrap();
     assert!(summary["resumed_from_step"].as_u64().unwrap() > 0);
+    // the killed process ran at least one checkpoint interval (0.2 s) before its checkpoint,
+    // and that share is counted in the whole run's wall time
+    let (wall, total) = (
+        summary["wall_seconds"].as_f64().unwrap(),
+        summary["wall_seconds_total"].as_f64().unwrap(),
+    );
+    assert!(
+        total >= wall + 0.2,
+        "total {total} s, this process {wall} s"
+    );
+    let whole: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(a.join("summary.json")).unwrap()).unwrap();
+    assert!(
+        whole["wall_seconds_total"].as_f64().unwrap() >= whole["wall_seconds"].as_f64().unwrap()
+    );
     for f in ["final.data", "final.dump", "thermo.csv", "traj.dump"] {
         let (x, y) = (
             std::fs::read(a.join(f)).unwrap(),

@@ -406,7 +406,9 @@ pub struct TableRow {
     pub d_f: Option<f64>,
     pub d_f_err: Option<f64>,
     pub protocol: String,
-    pub wall_s: f64,
+    /// Wall time of the system: its jam across every process that resumed it, then the
+    /// analysis (empty where a jam resumed from a checkpoint older than that count).
+    pub wall_s: Option<f64>,
 }
 
 /// A fit's result or the reason there is none.
@@ -548,7 +550,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 
 fn run_system(s: &System, dir: &Path, threads: usize, tag: &str) -> anyhow::Result<SystemResult> {
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    let t0 = Instant::now();
     let initial = dir.join("initial.data");
     if !initial.is_file() {
         eprintln!("{tag}: generate");
@@ -581,6 +582,7 @@ fn run_system(s: &System, dir: &Path, threads: usize, tag: &str) -> anyhow::Resu
         jam.residual,
         dir.join("jam/thermo.csv").display()
     );
+    let analysed = Instant::now();
     eprintln!("{tag}: rattlers, S(q), fits");
     let particles = read_particles(&dir.join("jam/final.data"), &ReadOptions::default())?;
     let analysis = crate::with_packing!(&particles.packing, p => {
@@ -647,7 +649,9 @@ fn run_system(s: &System, dir: &Path, threads: usize, tag: &str) -> anyhow::Resu
         d_f,
         d_f_err,
         protocol: "minimize".into(),
-        wall_s: t0.elapsed().as_secs_f64(),
+        wall_s: jam
+            .wall_seconds_total
+            .map(|w| w + analysed.elapsed().as_secs_f64()),
     };
     eprintln!(
         "{tag}: ρ = {:.4}, ρ_NR = {:.4}, φ_R = {:.3}, d_f = {}",
@@ -831,7 +835,7 @@ fn write_tables(
                     d_f: t.d_f,
                     d_f_err: t.d_f_err,
                     protocol: t.protocol.clone(),
-                    wall_s: Some(t.wall_s),
+                    wall_s: t.wall_s,
                 }
             }
             Entry::OutOfReach { paper, n_min, .. } => {

@@ -82,6 +82,10 @@ pub(super) fn run(job: &JamRun) -> Result<Summary> {
     s.protocol = Method::Hybrid;
     s.engine = job.engine;
     s.wall_seconds += dynamics.wall_seconds;
+    s.wall_seconds_total = s
+        .wall_seconds_total
+        .zip(dynamics.wall_seconds_total)
+        .map(|(a, b)| a + b);
     s.files.push(format!("{DYNAMICS_DIR}/"));
     s.dynamics = Some(dynamics);
     Ok(s)
@@ -116,5 +120,6 @@ fn stopped_in_dynamics(job: &JamRun, d: &Stage) -> Summary {
     s.ke_per_particle = d.ke_per_particle;
     s.pressure = d.pressure.clone();
     s.wall_seconds = d.wall_seconds;
+    s.wall_seconds_total = d.wall_seconds_total;
     s
 }

@@ -89,5 +89,7 @@ pub(super) fn run(job: &JamRun, target: Target) -> Result<Summary> {
     s.rho = last("v_phi");
     s.ke_per_particle = last("v_keatom");
     s.wall_seconds = wall;
+    // a LAMMPS run is not resumed: this process is the whole run
+    s.wall_seconds_total = Some(wall);
     Ok(s)
 }

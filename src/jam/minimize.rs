@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use super::{JamRun, Method, Summary};
+use super::{JamRun, Method, RunClock, Summary};
 use crate::dem::minimize::{MinimizeObserver, MinimizeRow, Minimizer};
 use crate::dem::{checkpoint, ThermoRow};
 use crate::error::{Error, Result};
@@ -25,12 +25,23 @@ pub(super) fn run(job: &JamRun) -> Result<Summary> {
                 ckpt.display()
             )));
         }
-        let (dim, state, _) = checkpoint::load_minimizer(&ckpt)?;
+        let (dim, state, meta) = checkpoint::load_minimizer(&ckpt)?;
         let from = state.iterations();
         eprintln!("resuming {} at iteration {from}", ckpt.display());
+        let clock = RunClock::resumed(&meta);
         return match dim {
-            2 => finish(job, Minimizer::<2>::from_state(state, threads)?, Some(from)),
-            3 => finish(job, Minimizer::<3>::from_state(state, threads)?, Some(from)),
+            2 => finish(
+                job,
+                Minimizer::<2>::from_state(state, threads)?,
+                Some(from),
+                clock,
+            ),
+            3 => finish(
+                job,
+                Minimizer::<3>::from_state(state, threads)?,
+                Some(from),
+                clock,
+            ),
             d => Err(Error::Param(format!(
                 "{}: a {d}d checkpoint",
                 ckpt.display()
@@ -38,9 +49,10 @@ pub(super) fn run(job: &JamRun) -> Result<Summary> {
         };
     }
     let params = &job.minimize;
+    let clock = RunClock::fresh();
     match read_particles(&job.input, &job.read)?.packing {
-        AnyPacking::Two(p) => finish(job, Minimizer::new(&p, params, threads)?, None),
-        AnyPacking::Three(p) => finish(job, Minimizer::new(&p, params, threads)?, None),
+        AnyPacking::Two(p) => finish(job, Minimizer::new(&p, params, threads)?, None, clock),
+        AnyPacking::Three(p) => finish(job, Minimizer::new(&p, params, threads)?, None, clock),
     }
 }
 
@@ -51,6 +63,7 @@ struct Watcher {
     every: Duration,
     last: Instant,
     bar: indicatif::ProgressBar,
+    clock: RunClock,
 }
 
 impl<const D: usize> MinimizeObserver<D> for Watcher {
@@ -71,7 +84,8 @@ impl<const D: usize> MinimizeObserver<D> for Watcher {
             return Ok(());
         }
         super::write_minimize_csv(&self.dir.join("thermo.csv"), D, m.thermo_rows())?;
-        checkpoint::save_minimizer(m, serde_json::json!({}), &self.dir.join("checkpoint.bin"))?;
+        let meta = self.clock.stamp(serde_json::json!({}));
+        checkpoint::save_minimizer(m, meta, &self.dir.join("checkpoint.bin"))?;
         self.last = Instant::now();
         Ok(())
     }
@@ -81,6 +95,7 @@ fn finish<const D: usize>(
     job: &JamRun,
     mut m: Minimizer<D>,
     resumed: Option<u64>,
+    clock: RunClock,
 ) -> Result<Summary> {
     let params = m.params().clone();
     let bar = crate::progress::bar(params.max_evaluations, "minimize");
@@ -91,6 +106,7 @@ fn finish<const D: usize>(
         every: Duration::from_secs_f64(job.checkpoint_every.max(0.0)),
         last: Instant::now(),
         bar,
+        clock,
     };
     let out = m.run(&mut w)?;
     w.bar.finish_and_clear();
@@ -102,7 +118,11 @@ fn finish<const D: usize>(
         out.iterations,
         "powerjam jam --protocol minimize",
     )?;
-    checkpoint::save_minimizer(&m, serde_json::json!({}), &dir.join("checkpoint.bin"))?;
+    checkpoint::save_minimizer(
+        &m,
+        clock.stamp(serde_json::json!({})),
+        &dir.join("checkpoint.bin"),
+    )?;
     let row = &out.final_row;
     let mut s = Summary::base(
         job,
@@ -119,6 +139,7 @@ fn finish<const D: usize>(
     s.ke_per_particle = 0.0;
     s.pressure = ThermoRow::reported_pressure(D, &row.pressure);
     s.wall_seconds = out.wall;
+    s.wall_seconds_total = clock.total();
     s.neighbor_builds = Some(out.neighbor_builds);
     s.resumed_from_step = resumed;
     s.evaluations = Some(out.evaluations);

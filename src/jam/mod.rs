@@ -177,6 +177,9 @@ pub struct Stage {
     pub ke_per_particle: f64,
     pub pressure: Vec<f64>,
     pub wall_seconds: f64,
+    /// The stage's wall time across resumes (absent where it is not known).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wall_seconds_total: Option<f64>,
 }
 
 impl Stage {
@@ -191,7 +194,49 @@ impl Stage {
             ke_per_particle: s.ke_per_particle,
             pressure: s.pressure.clone(),
             wall_seconds: s.wall_seconds,
+            wall_seconds_total: s.wall_seconds_total,
         }
+    }
+}
+
+/// The wall time of a run across the processes that resumed it. Each checkpoint records the
+/// time so far in its metadata (`wall_seconds`); a run resumed from a checkpoint without it
+/// (written before the count existed) does not know its earlier share, and says so by
+/// reporting no total rather than a short one.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct RunClock {
+    start: std::time::Instant,
+    before: Option<f64>,
+}
+
+impl RunClock {
+    /// A run that starts now.
+    pub(crate) fn fresh() -> Self {
+        RunClock {
+            start: std::time::Instant::now(),
+            before: Some(0.0),
+        }
+    }
+
+    /// A run resumed from a checkpoint with metadata `meta`.
+    pub(crate) fn resumed(meta: &serde_json::Value) -> Self {
+        RunClock {
+            start: std::time::Instant::now(),
+            before: meta.get("wall_seconds").and_then(|v| v.as_f64()),
+        }
+    }
+
+    /// Wall time of the whole run so far.
+    pub(crate) fn total(&self) -> Option<f64> {
+        self.before.map(|b| b + self.start.elapsed().as_secs_f64())
+    }
+
+    /// `meta` with the time so far added (left out where it is not known).
+    pub(crate) fn stamp(&self, mut meta: serde_json::Value) -> serde_json::Value {
+        if let (Some(t), Some(m)) = (self.total(), meta.as_object_mut()) {
+            m.insert("wall_seconds".into(), t.into());
+        }
+        meta
     }
 }
 
@@ -212,7 +257,12 @@ pub struct Summary {
     pub ke_per_particle: f64,
     /// The stress components the halt tests (xx, yy, xy in 2d; xx, yy, zz, xy, xz, yz in 3d).
     pub pressure: Vec<f64>,
+    /// Wall time of this process.
     pub wall_seconds: f64,
+    /// Wall time of the whole run, the processes it was resumed from included (absent when a
+    /// checkpoint it resumed from predates this count).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub wall_seconds_total: Option<f64>,
     pub params: JamParams,
     pub files: Vec<String>,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -267,6 +317,7 @@ impl Summary {
             ke_per_particle: f64::NAN,
             pressure: Vec::new(),
             wall_seconds: 0.0,
+            wall_seconds_total: None,
             params,
             files: files.iter().map(|s| s.to_string()).collect(),
             timing: None,

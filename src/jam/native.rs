@@ -5,7 +5,7 @@ use std::io::{Seek, Write};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use super::{JamRun, Method, Summary};
+use super::{JamRun, Method, RunClock, Summary};
 use crate::dem::{self, checkpoint, Engine, Observer, Progress, ThermoRow};
 use crate::error::{Error, Result};
 use crate::lammps::particles::read_particles;
@@ -53,7 +53,7 @@ fn start<const D: usize>(job: &JamRun, mut packing: Packing<D>) -> Result<Summar
     if params.dump_every > 0 {
         std::fs::File::create(&traj).map_err(|e| Error::io(&traj, e))?;
     }
-    finish(job, &mut engine, 0, None)
+    finish(job, &mut engine, 0, None, RunClock::fresh())
 }
 
 fn resume<const D: usize>(job: &JamRun, ckpt: &Path) -> Result<Summary> {
@@ -72,7 +72,13 @@ fn resume<const D: usize>(job: &JamRun, ckpt: &Path) -> Result<Summary> {
     }
     let from = engine.step();
     eprintln!("resuming {} at step {from}", ckpt.display());
-    finish(job, &mut engine, traj_bytes, Some(from))
+    finish(
+        job,
+        &mut engine,
+        traj_bytes,
+        Some(from),
+        RunClock::resumed(&meta),
+    )
 }
 
 /// The engine's outputs while it runs: progress bar, trajectory frames, periodic checkpoints
@@ -84,6 +90,7 @@ struct Watcher {
     last: Instant,
     traj_bytes: u64,
     bar: indicatif::ProgressBar,
+    clock: RunClock,
 }
 
 impl Watcher {
@@ -99,7 +106,8 @@ impl Watcher {
     fn save<const D: usize>(&self, engine: &Engine<D>) -> Result<()> {
         checkpoint::save(
             engine,
-            serde_json::json!({ "traj_bytes": self.traj_bytes }),
+            self.clock
+                .stamp(serde_json::json!({ "traj_bytes": self.traj_bytes })),
             &self.dir.join("checkpoint.bin"),
         )
     }
@@ -149,6 +157,7 @@ fn finish<const D: usize>(
     engine: &mut Engine<D>,
     traj_bytes: u64,
     resumed: Option<u64>,
+    clock: RunClock,
 ) -> Result<Summary> {
     let params = engine.params().clone();
     let bar = crate::progress::bar(params.max_steps, "jam");
@@ -160,6 +169,7 @@ fn finish<const D: usize>(
         last: Instant::now(),
         traj_bytes,
         bar,
+        clock,
     };
     let out = dem::finish(engine, &mut w)?;
     w.bar.finish_and_clear();
@@ -192,6 +202,7 @@ fn finish<const D: usize>(
     s.ke_per_particle = row.ke;
     s.pressure = ThermoRow::reported_pressure(D, &row.pressure);
     s.wall_seconds = out.summary.wall;
+    s.wall_seconds_total = w.clock.total();
     s.timing = Some(out.summary.timing);
     s.neighbor_builds = Some(out.summary.neighbor_builds);
     s.resumed_from_step = resumed;
