@@ -67,6 +67,8 @@ fn quick_reproduction_writes_the_paper_columns_and_resumes() {
         // no quick system has a fractal window: d_f is left empty, as the paper leaves it
         assert!(r[8].is_empty() && r[9].is_empty(), "{r:?}");
         assert_eq!(r[10], "minimize");
+        // jam and analysis of a run that was never interrupted
+        assert!(f(11) > 0.0, "{r:?}");
     }
     let (shead, srows) = table(&out.join("systems.csv"));
     let refusal = shead.iter().position(|h| h == "auto_refusal").unwrap();
@@ -87,6 +89,12 @@ fn quick_reproduction_writes_the_paper_columns_and_resumes() {
     // a finished system is skipped; one whose analysis was lost is redone from its jam, which
     // resumes at its end: the same numbers
     let last = out.join(folder(&rows[3]));
+    let jam_total = |dir: &Path| -> f64 {
+        let s: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(dir.join("jam/summary.json")).unwrap()).unwrap();
+        s["wall_seconds_total"].as_f64().unwrap()
+    };
+    let first_jam = jam_total(&last);
     std::fs::remove_file(last.join("system.json")).unwrap();
     let again = powerjam(&["reproduce", "--quick", "--out", &o]);
     assert!(
@@ -100,6 +108,13 @@ fn quick_reproduction_writes_the_paper_columns_and_resumes() {
     for (a, b) in rows.iter().zip(&rows2) {
         assert_eq!(a[..11], b[..11]);
     }
+    // the redone row's wall time still holds its jam, which ran in the first process
+    assert!(jam_total(&last) >= first_jam);
+    assert!(
+        rows2[3][11].parse::<f64>().unwrap() >= first_jam,
+        "{:?}",
+        rows2[3]
+    );
 
     // a mode must be chosen
     let none = powerjam(&["reproduce", "--out", &o]);
