@@ -313,7 +313,7 @@ fn minimize_in_lammps_and_crossed_resumes_are_refused() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("resume it with --protocol minimize"), "{err}");
     // and resumed as what it is, it is already at its end: nothing changes
-    let out = powerjam(&[
+    let resume = [
         "jam",
         &data,
         "--protocol",
@@ -321,7 +321,8 @@ fn minimize_in_lammps_and_crossed_resumes_are_refused() {
         "--resume",
         "-o",
         &out_dir,
-    ]);
+    ];
+    let out = powerjam(&resume);
     assert!(
         out.status.success(),
         "{}",
@@ -345,16 +346,7 @@ fn minimize_in_lammps_and_crossed_resumes_are_refused() {
     let (_, state, _) = powerjam::dem::checkpoint::load_minimizer(&ckpt).unwrap();
     let m = powerjam::dem::minimize::Minimizer::<2>::from_state(state, 1).unwrap();
     powerjam::dem::checkpoint::save_minimizer(&m, serde_json::json!({}), &ckpt).unwrap();
-    let out = powerjam(&[
-        "jam",
-        &data,
-        "--protocol",
-        "minimize",
-        "--resume",
-        "-o",
-        &out_dir,
-    ]);
-    assert!(out.status.success());
+    assert!(powerjam(&resume).status.success());
     let old = summary_of(&dir.path().join("jam"));
     assert!(old.get("wall_seconds_total").is_none(), "{old}");
 }
