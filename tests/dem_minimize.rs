@@ -480,3 +480,44 @@ fn bench_minimize_continues_a_checkpoint_and_leaves_it_alone() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("has halted"), "{err}");
 }
+
+/// A minimisation stopped at --max-evaluations goes on when resumed with a larger budget (the
+/// checkpoint's own budget stops it again at once), and ends bit for bit where a run that was
+/// never stopped ends.
+#[test]
+fn a_run_stopped_at_its_budget_goes_on_with_a_larger_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = generate(dir.path(), "2", "300", "0.3");
+    let whole = dir.path().join("whole");
+    let part = dir.path().join("part");
+    let (w_s, p_s) = (whole.display().to_string(), part.display().to_string());
+    let ok = |args: &[&str]| -> serde_json::Value {
+        let out = powerjam(args);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        serde_json::from_slice(&out.stdout).unwrap()
+    };
+    let base = ["jam", &data, "--protocol", "minimize", "--json"];
+    let w = ok(&[&base[..], &["-o", &w_s]].concat());
+    assert_eq!(w["halted"], true, "{w}");
+    let half = (w["evaluations"].as_u64().unwrap() / 2).to_string();
+    let s = ok(&[&base[..], &["--max-evaluations", &half, "-o", &p_s]].concat());
+    assert_eq!(s["halted"], false, "{s}");
+    let again = ok(&[&base[..], &["--resume", "-o", &p_s]].concat());
+    assert_eq!(again["halted"], false, "{again}");
+    assert_eq!(again["evaluations"], s["evaluations"]);
+    let more = ok(&[
+        &base[..],
+        &["--resume", "--max-evaluations", "2000000", "-o", &p_s],
+    ]
+    .concat());
+    assert_eq!(more["halted"], true, "{more}");
+    assert_eq!(more["evaluations"], w["evaluations"]);
+    assert_eq!(
+        std::fs::read(whole.join("final.data")).unwrap(),
+        std::fs::read(part.join("final.data")).unwrap()
+    );
+}

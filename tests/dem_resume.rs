@@ -95,6 +95,47 @@ fn killed_and_resumed_equals_uninterrupted() {
     }
 }
 
+/// A run stopped at --max-steps goes on when resumed with a larger --max-steps (the
+/// checkpoint's own budget would stop it at once) and ends where a run that was never stopped
+/// ends, bit for bit.
+#[test]
+fn a_run_stopped_at_its_step_budget_goes_on_with_a_larger_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("in.data");
+    let pk = dem_common::dilute::<2>(7, 400, 3.0, 5.0, 0.3);
+    powerjam::lammps::data::write_data(&data, &pk, "budget test").unwrap();
+    let run = |out: &Path, steps: &str, resume: bool| {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_powerjam"));
+        c.arg("jam").arg(&data).arg("-o").arg(out);
+        c.args(["--thermo-every", "1000", "--dump-every", "2000"]);
+        if !steps.is_empty() {
+            c.args(["--max-steps", steps]);
+        }
+        if resume {
+            c.arg("--resume");
+        }
+        let st = c.env("POWERJAM_NO_PROGRESS", "1").status().unwrap();
+        assert!(st.success());
+        let s: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+        s
+    };
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    let whole = run(&a, "12000", false);
+    assert_eq!(whole["steps"], 12000, "{whole}");
+    let stopped = run(&b, "6000", false);
+    assert_eq!(stopped["steps"], 6000, "{stopped}");
+    assert_eq!(run(&b, "", true)["steps"], 6000);
+    let more = run(&b, "12000", true);
+    assert_eq!(more["steps"], 12000, "{more}");
+    for f in ["final.data", "traj.dump"] {
+        assert!(
+            std::fs::read(a.join(f)).unwrap() == std::fs::read(b.join(f)).unwrap(),
+            "{f} differs between the run that went on and the one never stopped"
+        );
+    }
+}
+
 #[test]
 fn the_command_line_refuses_an_unstable_time_step() {
     let dir = tempfile::tempdir().unwrap();

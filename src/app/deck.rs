@@ -37,9 +37,9 @@ pub struct ProtocolArgs {
     /// Test the halt every this many steps.
     #[arg(long, default_value_t = 100)]
     pub halt_every: u64,
-    /// Maximum number of steps.
-    #[arg(long, default_value_t = 2_000_000)]
-    pub max_steps: u64,
+    /// Maximum number of steps (default 2000000; `jam --resume`: replaces the checkpoint's).
+    #[arg(long)]
+    pub max_steps: Option<u64>,
     /// Verlet skin.
     #[arg(long, default_value_t = 0.3)]
     pub skin: f64,
@@ -71,7 +71,9 @@ impl ProtocolArgs {
         p.tol_ke = self.tol_ke;
         p.halt_ke = self.halt_ke;
         p.halt_every = self.halt_every;
-        p.max_steps = self.max_steps;
+        if let Some(n) = self.max_steps {
+            p.max_steps = n;
+        }
         p.skin = self.skin;
         p.gamma_n = self.gamma_n;
         p.limit_damping = self.limit_damping;

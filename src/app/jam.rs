@@ -22,9 +22,10 @@ pub struct MinimizeArgs {
     /// Halt when max_i |F_i| / (p_a D_i^(d-1)) falls below this (minimize).
     #[arg(long, default_value_t = 1e-3)]
     pub tol_f: f64,
-    /// Upper bound on force evaluations (minimize).
-    #[arg(long, default_value_t = 2_000_000)]
-    pub max_evaluations: u64,
+    /// Upper bound on force evaluations (minimize; default 2000000). With --resume it replaces
+    /// the checkpoint's, so that a run stopped at its budget goes on.
+    #[arg(long)]
+    pub max_evaluations: Option<u64>,
     /// L-BFGS corrections kept (minimize).
     #[arg(long, default_value_t = 10)]
     pub memory: usize,
@@ -73,7 +74,8 @@ pub struct Args {
     /// Seconds between checkpoints of the native engine.
     #[arg(long, default_value_t = 60.0)]
     pub checkpoint_every: f64,
-    /// Continue from OUT/checkpoint.bin (the protocol options stored there win).
+    /// Continue from OUT/checkpoint.bin (the protocol options stored there win, except
+    /// --max-steps and --max-evaluations when given: a run stopped at its budget goes on).
     #[arg(long)]
     pub resume: bool,
     /// Accept a τ or Δt beyond the stability limits (to study the instability; the run stops
@@ -105,7 +107,9 @@ impl Args {
         // only the pressure, tolerance, skin and stiffness are read: none depends on the dimension
         let mut p = MinimizeParams::for_jam(&self.protocol.params(3));
         p.tol_f = self.minimize.tol_f;
-        p.max_evaluations = self.minimize.max_evaluations;
+        if let Some(n) = self.minimize.max_evaluations {
+            p.max_evaluations = n;
+        }
         p.memory = self.minimize.memory;
         p.max_displacement = self.minimize.max_displacement;
         p.max_strain = self.minimize.max_strain;
@@ -141,6 +145,8 @@ impl Args {
             handover_ke: self.handover_ke,
             checkpoint_every: self.checkpoint_every,
             resume: self.resume,
+            resume_max_steps: self.protocol.max_steps,
+            resume_max_evaluations: self.minimize.max_evaluations,
             neighbor: self.neighbor,
             ranks: self.ranks,
         }

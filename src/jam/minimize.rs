@@ -25,7 +25,10 @@ pub(super) fn run(job: &JamRun) -> Result<Summary> {
                 ckpt.display()
             )));
         }
-        let (dim, state, meta) = checkpoint::load_minimizer(&ckpt)?;
+        let (dim, mut state, meta) = checkpoint::load_minimizer(&ckpt)?;
+        if let Some(n) = job.resume_max_evaluations {
+            state.params.max_evaluations = n;
+        }
         let from = state.iterations();
         eprintln!("resuming {} at iteration {from}", ckpt.display());
         let clock = RunClock::resumed(&meta);

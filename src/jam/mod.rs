@@ -126,8 +126,14 @@ pub struct JamRun {
     pub handover_ke: f64,
     /// Seconds between checkpoints of the native routes.
     pub checkpoint_every: f64,
-    /// Continue from `output/checkpoint.bin` when it exists (its stored settings win).
+    /// Continue from `output/checkpoint.bin` when it exists (its stored settings win, but for
+    /// the budgets below).
     pub resume: bool,
+    /// On resume, a step budget that replaces the checkpoint's (the dynamics routes), so that a
+    /// run stopped at its `--max-steps` goes on; the path is the same, only where it stops moves.
+    pub resume_max_steps: Option<u64>,
+    /// On resume, an evaluation budget that replaces the checkpoint's (the minimiser).
+    pub resume_max_evaluations: Option<u64>,
     /// LAMMPS neighbor style (LAMMPS routes).
     pub neighbor: NeighborStyle,
     /// MPI ranks (LAMMPS routes).
@@ -151,6 +157,8 @@ impl JamRun {
             handover_ke: DEFAULT_HANDOVER_KE,
             checkpoint_every: 60.0,
             resume: false,
+            resume_max_steps: None,
+            resume_max_evaluations: None,
             neighbor: NeighborStyle::Multi,
             ranks: 1,
         }

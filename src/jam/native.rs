@@ -58,6 +58,9 @@ fn start<const D: usize>(job: &JamRun, mut packing: Packing<D>) -> Result<Summar
 
 fn resume<const D: usize>(job: &JamRun, ckpt: &Path) -> Result<Summary> {
     let (mut engine, meta) = checkpoint::load::<D>(ckpt, Some(job.options.threads))?;
+    if let Some(n) = job.resume_max_steps {
+        engine.set_max_steps(n);
+    }
     let traj_bytes = meta.get("traj_bytes").and_then(|v| v.as_u64()).unwrap_or(0);
     let traj = job.output.join("traj.dump");
     if engine.params().dump_every > 0 {

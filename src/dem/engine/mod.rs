@@ -248,6 +248,11 @@ impl<const D: usize> Engine<D> {
     pub fn params(&self) -> &JamParams {
         &self.st.params
     }
+    /// Moves the step budget (a resumed run that stopped at its `max_steps` goes on from where it
+    /// stood; nothing else of the protocol changes).
+    pub fn set_max_steps(&mut self, n: u64) {
+        self.st.params.max_steps = n;
+    }
     /// Engine options.
     pub fn options(&self) -> &EngineOptions {
         &self.st.opts
