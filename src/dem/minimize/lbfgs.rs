@@ -67,11 +67,16 @@ fn axpy_dot(y: &mut [f64], a: f64, x: &[f64], w: &[f64]) -> f64 {
     )
 }
 
-/// `y ← y + a x`.
-pub fn axpy(y: &mut [f64], a: f64, x: &[f64]) {
-    y.par_chunks_mut(BLOCK)
-        .zip(x.par_chunks(BLOCK))
-        .for_each(|(y, x)| y.iter_mut().zip(x).for_each(|(p, q)| *p += a * q));
+/// `z ← z0 + a d`, in one pass (the values of copying `z0` and adding `a d`).
+pub fn step_from(z: &mut [f64], z0: &[f64], a: f64, d: &[f64]) {
+    z.par_chunks_mut(BLOCK)
+        .zip(z0.par_chunks(BLOCK))
+        .zip(d.par_chunks(BLOCK))
+        .for_each(|((z, z0), d)| {
+            for ((p, q), r) in z.iter_mut().zip(z0).zip(d) {
+                *p = q + a * r;
+            }
+        });
 }
 
 fn block_sum(blocks: impl IndexedParallelIterator<Item = f64>) -> f64 {

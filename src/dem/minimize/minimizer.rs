@@ -7,7 +7,7 @@ use std::time::Instant;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::lbfgs::{axpy, dot, Diagonal};
+use super::lbfgs::{dot, step_from, Diagonal};
 use super::{
     Lbfgs, MinimizeObserver, MinimizeParams, MinimizeRow, MinimizeState, MinimizeSummary, ARMIJO,
     MAX_STALLS, MAX_TRIALS, PRECONDITION_EVERY, RESTART_STRAIN,
@@ -37,6 +37,8 @@ struct Evaluation {
     enthalpy: f64,
     sums: ForceSums,
     volume: f64,
+    /// `max_i |F_i| / (p_a D_i^(d−1))`, taken in the gradient's pass over the forces.
+    residual: f64,
 }
 
 /// The minimiser for a packing of dimension `D`.
@@ -370,23 +372,33 @@ impl<const D: usize> Minimizer<D> {
         }
         let domain = self.domain(&a);
         let lo = Vector::<D>::from_fn(|k, _| self.st.lo[k]);
-        {
-            let p = &mut self.p;
-            p.par_iter_mut().enumerate().for_each(|(k, q)| {
+        // the particles are placed and, in the same pass, measured against the list's build
+        // positions carried by the strain since (one pass over them per evaluation, not two)
+        let check = !force_build && self.held.len() == n;
+        let worst = {
+            let place = |k: usize, q: &mut Particle<D>| {
                 let u = Vector::<D>::from_fn(|c, _| z[k * D + c]);
                 q.x = lo + a * (u - lo);
-            });
-        }
+            };
+            let p = &mut self.p;
+            if check {
+                let m = a * self.held_a_inv;
+                p.par_iter_mut()
+                    .zip(self.held.par_iter())
+                    .enumerate()
+                    .map(|(k, (q, x0))| {
+                        place(k, q);
+                        (q.x - (lo + m * (x0 - lo))).norm_squared()
+                    })
+                    .reduce(|| 0.0, f64::max)
+            } else {
+                p.par_iter_mut().enumerate().for_each(|(k, q)| place(k, q));
+                0.0
+            }
+        };
         let h = domain.h();
-        let rebuild = force_build || self.held.len() != n || {
+        let rebuild = !check || {
             let allowed = self.list.allowed_displacement(&h);
-            let m = a * self.held_a_inv;
-            let (p, held) = (&self.p, &self.held);
-            let worst = p
-                .par_iter()
-                .zip(held.par_iter())
-                .map(|(q, x0)| (q.x - (lo + m * (x0 - lo))).norm_squared())
-                .reduce(|| 0.0, f64::max);
             allowed == 0.0 || !(worst <= allowed * allowed)
         };
         if rebuild {
@@ -432,16 +444,19 @@ impl<const D: usize> Minimizer<D> {
         }
         // gradient: −Aᵀ F for the particles, (p V I − W) A^{−T} for the strain
         let at = a.transpose();
-        {
-            let (g, f) = (&mut self.g, &self.f);
+        let residual = {
+            let (g, f, scale) = (&mut self.g, &self.f, &self.dscale);
             g[..n * D]
                 .par_chunks_mut(D)
                 .zip(f.par_iter())
-                .for_each(|(gk, fk)| {
+                .zip(scale.par_iter())
+                .map(|((gk, fk), sk)| {
                     let v = -(at * fk);
                     gk.copy_from_slice(v.as_slice());
-                });
-        }
+                    fk.norm() / (pa * sk)
+                })
+                .reduce(|| 0.0, f64::max)
+        };
         let w = virial_matrix::<D>(&sums.virial);
         let a_inv_t = at
             .try_inverse()
@@ -455,6 +470,7 @@ impl<const D: usize> Minimizer<D> {
             enthalpy,
             sums,
             volume,
+            residual,
         };
         Ok(())
     }
@@ -556,12 +572,7 @@ impl<const D: usize> Minimizer<D> {
 
     /// The largest `max_i |F_i| / (p_a D_i^(d−1))` of the last evaluation.
     fn residual(&self) -> f64 {
-        let pa = self.st.params.pressure;
-        self.f
-            .par_iter()
-            .zip(self.dscale.par_iter())
-            .map(|(f, s)| f.norm() / (pa * s))
-            .reduce(|| 0.0, f64::max)
+        self.eval.residual
     }
 
     fn row(&self) -> MinimizeRow {
@@ -678,10 +689,14 @@ impl<const D: usize> Minimizer<D> {
             self.d = d;
             return Ok(false);
         }
+        // the state before the step moves to z0 and g0 (no copy): every trial writes all of z
+        // from z0, and every evaluation all of g
         let mut z0 = std::mem::take(&mut self.z0);
         let mut g0 = std::mem::take(&mut self.g0);
-        z0.clone_from(&self.st.z);
-        g0.clone_from(&self.g);
+        std::mem::swap(&mut z0, &mut self.st.z);
+        std::mem::swap(&mut g0, &mut self.g);
+        self.st.z.resize(z0.len(), 0.0);
+        self.g.resize(g0.len(), 0.0);
         let h0 = self.eval.enthalpy;
         let mut alpha = self.step_cap(&d);
         if alpha < 1.0 {
@@ -692,8 +707,7 @@ impl<const D: usize> Minimizer<D> {
             if trial > 0 {
                 self.st.backtracks += 1;
             }
-            self.st.z.copy_from_slice(&z0);
-            axpy(&mut self.st.z, alpha, &d);
+            step_from(&mut self.st.z, &z0, alpha, &d);
             let z = std::mem::take(&mut self.st.z);
             let r = self.evaluate(&z, false);
             self.st.z = z;
