@@ -304,9 +304,9 @@ pub fn table1_plan(
     TABLE1
         .iter()
         .map(|r| {
-            let s = System::from_paper(r, max_particles.max(max_full))?;
-            if s.paper_n() {
-                return Ok(Ok(s));
+            let full = System::from_paper(r, usize::MAX)?;
+            if full.n <= max_full {
+                return Ok(Ok(full));
             }
             let s = System::from_paper(r, max_particles)?;
             Ok(if s.n > limit { Err((*r, s.n)) } else { Ok(s) })
@@ -361,12 +361,6 @@ impl System {
             n: law.particle_count(n_big, 1.0)?,
             paper: None,
         })
-    }
-
-    /// The system is its paper row at the paper's N (not reduced).
-    fn paper_n(&self) -> bool {
-        self.paper
-            .is_some_and(|p| p.multiplier == self.multiplier && self.n_big == default_n_big(p.d))
     }
 
     fn name(&self) -> String {
@@ -1100,7 +1094,9 @@ mod tests {
             match (a, b) {
                 (Ok(x), Ok(y)) if x.n == y.n => assert_eq!(x.n_big, y.n_big),
                 (_, Ok(y)) => {
-                    assert!(y.n <= 240_000 && y.paper_n(), "{y:?}");
+                    // the paper's multiplier and large-particle count, not a reduced system
+                    let paper_n = y.multiplier == r.multiplier && y.n_big == default_n_big(r.d);
+                    assert!(y.n <= 240_000 && paper_n, "{y:?}");
                     // the particle-count rule gives the paper's N within its sampling
                     assert!((y.n as f64 / r.n as f64 - 1.0).abs() < 0.01, "{y:?} {r:?}");
                     raised.push((y.d, y.lambda, y.n));
