@@ -4,10 +4,14 @@
 //! small particles in every bin and makes a list build cost O(N λᵈ). Following LAMMPS
 //! `neighbor multi` with `neigh_modify collection/interval` (Ogarko & Luding 2012; Shire et al.
 //! 2021), particles are split into *collections* by diameter (geometric intervals of ratio 2–3),
-//! each collection has its own bin grid with bins as wide as its largest cut-off, and a particle
-//! searches only its own collection and the larger ones. A pair is therefore found once, from
-//! its smaller member, by a 3ᵈ stencil in the larger member's grid: the cost is
-//! O(N · collections · 3ᵈ) = O(N log λ).
+//! each collection has its own bin grid with bins at least as wide as its largest cut-off, and
+//! each pair of collections is searched from one side only: a particle searches its own grid
+//! (partners of higher index) and, for each other collection, either the larger collection's
+//! grid by a 3ᵈ stencil or, where that is cheaper, the smaller collection's grid by a stencil as
+//! wide as its reach. Small particles searching the sparse grids of the large ones visit mostly
+//! empty bins; past a few collections it is the few large particles that search (the choice is
+//! made per build from the expected cost of both sides). Each pair is found once, and the cost
+//! stays O(N log λ).
 //!
 //! Bins live in reduced coordinates of the size-reduced cell (see [`crate::cell`]): a bin of
 //! reduced width `1/nₐ` along axis `a` spans the perpendicular distance `wₐ/nₐ`, so choosing
@@ -96,6 +100,12 @@ impl Collections {
 #[derive(Debug)]
 struct BinGrid<const D: usize> {
     n: [usize; D],
+    /// `nₐ` as a float and the inverse perpendicular width of one slab of bins, per axis (the
+    /// stencil test runs for every particle and grid: no division or conversion there).
+    nf: [f64; D],
+    inv_slab: [f64; D],
+    /// Flat-index step of one bin along each axis.
+    stride: [usize; D],
     /// Compressed rows: members of bin `b` are `members[start[b]..start[b+1]]`.
     start: Vec<u32>,
     members: Vec<u32>,
@@ -154,102 +164,115 @@ impl<const D: usize> BinGrid<D> {
             .collect();
         BinGrid {
             n,
+            nf: std::array::from_fn(|a| n[a] as f64),
+            inv_slab: std::array::from_fn(|a| n[a] as f64 / widths[a]),
+            stride: std::array::from_fn(|a| n[..a].iter().product()),
             start: count,
             members: sorted,
             data,
         }
     }
 
-    /// Distinct bins of the ±1 stencil around the bin holding `s` (fewer than 3ᵈ when an axis
-    /// has fewer than three bins, so no bin is visited twice).
+    /// Visits the bins within `reach` of the point `s` (reduced coordinates in `[0, 1)`), each
+    /// once, as runs `lo..=hi` of consecutive bins along axis 0.
     ///
-    /// A neighbouring slab along axis `a` is skipped when the particle is farther than `reach`
-    /// from it (perpendicular distance `f · wₐ/nₐ` to the face at fraction `f` of its bin): no
-    /// partner in that slab can be within `reach`.
-    fn stencil(&self, s: &Vector<D>, widths: &Vector<D>, reach: f64, out: &mut Stencil) {
-        out.len = 0;
-        let c = bin_coords(&self.n, s);
-        // per axis: the distinct neighbouring bin coordinates (wrapped without divisions)
-        let mut cand = [[0usize; 3]; D];
-        let mut span = [0usize; D];
+    /// Along axis `a` the bin `m` slabs above the point's own is within reach when its near
+    /// face, `m − 1 + (1 − f)` slabs away (`f` the point's fraction of its bin), is closer than
+    /// `reach` (slab width `wₐ/nₐ`, with `wₐ` the perpendicular width, so this holds for any
+    /// tilt); the same below with `m − 1 + f`. A grid whose bins are wider than the reach gives
+    /// the ±1 stencil with its far slabs pruned; a larger particle searching the grid of a
+    /// smaller collection gets as many bins as its reach spans. Bins are numbered with axis 0
+    /// fastest, so the bins of one row are one range of the members array unless the row
+    /// wraps around the cell, where it is split in two.
+    #[inline(always)]
+    fn for_each_run(&self, s: &Vector<D>, reach: f64, mut visit: impl FnMut((usize, usize))) {
+        // per axis: the first bin and the number of bins, wrapped without divisions
+        let mut first = [0usize; D];
+        let mut count = [0usize; D];
         for a in 0..D {
             let n = self.n[a];
-            if n < 3 {
-                for k in 0..n {
-                    cand[a][k] = k;
-                }
-                span[a] = n;
+            let x = s[a] * self.nf[a];
+            // s ∈ [0, 1): x ∈ [0, nₐ], and i32 keeps the cast one instruction
+            let c = (x as i32 as usize).min(n - 1);
+            let f = x - c as f64;
+            let r = reach * self.inv_slab[a];
+            // truncation instead of ⌈·⌉ − 1 takes one bin too many only when the reach ends
+            // exactly on a face, which is safe
+            let up = (r + f) as usize;
+            let down = (r + 1.0 - f) as usize;
+            if up + down + 1 >= n {
+                count[a] = n;
             } else {
-                let f = s[a] * n as f64 - c[a] as f64;
-                let slab = widths[a] / n as f64;
-                let mut k = 0;
-                cand[a][k] = c[a];
-                k += 1;
-                if f * slab < reach {
-                    cand[a][k] = if c[a] == 0 { n - 1 } else { c[a] - 1 };
-                    k += 1;
-                }
-                if (1.0 - f) * slab < reach {
-                    cand[a][k] = if c[a] + 1 == n { 0 } else { c[a] + 1 };
-                    k += 1;
-                }
-                span[a] = k;
+                first[a] = if c >= down { c - down } else { c + n - down };
+                count[a] = up + down + 1;
             }
         }
-        // an odometer over the candidates, axis 0 fastest: no integer division in the loop
-        // (this runs for every particle and collection at every build)
-        let mut stride = [1usize; D];
-        for a in 1..D {
-            stride[a] = stride[a - 1] * self.n[a - 1];
-        }
-        let mut idx = [0usize; D];
+        let n0 = self.n[0];
+        let (r0, r1) = if first[0] + count[0] <= n0 {
+            ((first[0], first[0] + count[0] - 1), None)
+        } else {
+            ((first[0], n0 - 1), Some((0, first[0] + count[0] - n0 - 1)))
+        };
+        // an odometer over the rows (axes 1.., axis 1 fastest)
+        let mut bin = first;
+        let mut done = [0usize; D];
         loop {
-            let mut f = 0;
-            for a in 0..D {
-                f += cand[a][idx[a]] * stride[a];
+            let mut off = 0;
+            for a in 1..D {
+                off += bin[a] * self.stride[a];
             }
-            out.bins[out.len] = f;
-            out.len += 1;
-            let mut a = 0;
+            visit((off + r0.0, off + r0.1));
+            if let Some((lo, hi)) = r1 {
+                visit((off + lo, off + hi));
+            }
+            let mut a = 1;
             loop {
-                if a == D {
+                if a >= D {
                     return;
                 }
-                idx[a] += 1;
-                if idx[a] < span[a] {
+                done[a] += 1;
+                bin[a] = if bin[a] + 1 == self.n[a] {
+                    0
+                } else {
+                    bin[a] + 1
+                };
+                if done[a] < count[a] {
                     break;
                 }
-                idx[a] = 0;
+                done[a] = 0;
+                bin[a] = first[a];
                 a += 1;
             }
         }
     }
 
-    fn bin(&self, b: usize) -> (&[u32], &[(Vector<D>, f64)]) {
-        let r = self.start[b] as usize..self.start[b + 1] as usize;
+    /// The expected cost of a search of this grid by `searchers` particles whose reach is
+    /// `reach`: the rows of bins visited (each a loop set-up) and the members scanned.
+    fn search_cost(&self, searchers: usize, reach: f64) -> f64 {
+        let mut bins = 1.0;
+        let mut rows = 1.0;
+        for a in 0..D {
+            // a neighbouring slab is in reach with probability reach/slab (expected count)
+            let e = (1.0 + 2.0 * reach * self.inv_slab[a]).min(self.nf[a]);
+            bins *= e;
+            if a > 0 {
+                rows *= e;
+            }
+        }
+        let occupancy = self.members.len() as f64 / self.start.len().max(2) as f64;
+        searchers as f64 * (ROW_COST * rows + bins * occupancy)
+    }
+
+    /// Members of the consecutive bins `lo..=hi`.
+    fn bins(&self, (lo, hi): (usize, usize)) -> (&[u32], &[(Vector<D>, f64)]) {
+        let r = self.start[lo] as usize..self.start[hi + 1] as usize;
         (&self.members[r.clone()], &self.data[r])
     }
 }
 
-/// The bins of one stencil: at most 3 per axis, so 27 in 3d (a fixed array: this is filled
-/// for every particle and collection at every build).
-struct Stencil {
-    bins: [usize; 27],
-    len: usize,
-}
-
-impl Stencil {
-    fn new() -> Self {
-        Stencil {
-            bins: [0; 27],
-            len: 0,
-        }
-    }
-
-    fn bins(&self) -> &[usize] {
-        &self.bins[..self.len]
-    }
-}
+/// Cost of setting up the scan of one row of bins, in scanned members (measured on 2d
+/// λ = 50 and 3d λ = 10 packings; the choice of search direction is not sensitive to it).
+const ROW_COST: f64 = 4.0;
 
 fn bin_coords<const D: usize>(n: &[usize; D], s: &Vector<D>) -> [usize; D] {
     let mut c = [0usize; D];
@@ -297,6 +320,16 @@ impl<const D: usize> NeighborList<D> {
         diameters: &[f64],
         settings: NeighborSettings,
     ) -> Result<Self> {
+        Self::build_planned(cell, positions, diameters, settings, Plan::Cheapest)
+    }
+
+    fn build_planned(
+        cell: &Cell<D>,
+        positions: &[Vector<D>],
+        diameters: &[f64],
+        settings: NeighborSettings,
+        plan: Plan,
+    ) -> Result<Self> {
         let n = positions.len();
         assert_eq!(n, diameters.len());
         check_settings(n, &settings)?;
@@ -326,14 +359,15 @@ impl<const D: usize> NeighborList<D> {
                 )
             })
             .collect();
+        let searches = plan_searches(&grids, &collections.upper, settings.skin, plan);
         let search = Search {
             s: &s,
             w: &w,
             diameters,
             class: &class,
             grids: &grids,
+            searches: &searches,
             upper: &collections.upper,
-            widths,
             h: *bcell.h(),
             skin: settings.skin,
         };
@@ -572,15 +606,17 @@ struct Search<'a, const D: usize> {
     diameters: &'a [f64],
     class: &'a [u8],
     grids: &'a [BinGrid<D>],
+    /// `searches[a·C + b]`: members of collection `a` search the grid of collection `b`.
+    searches: &'a [bool],
     upper: &'a [f64],
-    widths: Vector<D>,
     h: Matrix<D>,
     skin: f64,
 }
 
 impl<const D: usize> Search<'_, D> {
     /// The neighbors of particles `idx`: each searches its own collection (partners of higher
-    /// index only) and every larger one, so a pair is found once, from its smaller member.
+    /// index only) and, for every other collection, the grid the plan gives its side of the
+    /// pair of collections, so a pair is found once.
     fn rows(&self, idx: &[usize]) -> RowChunk {
         let mut out = RowChunk {
             counts: Vec::with_capacity(idx.len()),
@@ -588,16 +624,17 @@ impl<const D: usize> Search<'_, D> {
             codes: Vec::new(),
             codes_ok: true,
         };
-        let mut stencil = Stencil::new();
         for &i in idx {
             let before = out.list.len();
             let ci = self.class[i] as usize;
-            for (cj, grid) in self.grids.iter().enumerate().skip(ci) {
-                let reach = 0.5 * (self.diameters[i] + self.upper[cj]) + self.skin;
-                grid.stencil(&self.s[i], &self.widths, reach, &mut stencil);
-                for &b in stencil.bins() {
-                    self.scan_bin(i, cj == ci, grid.bin(b), &mut out);
+            for (cj, grid) in self.grids.iter().enumerate() {
+                if !self.searches[ci * self.grids.len() + cj] {
+                    continue;
                 }
+                let reach = 0.5 * (self.diameters[i] + self.upper[cj]) + self.skin;
+                grid.for_each_run(&self.s[i], reach, |run| {
+                    self.scan_bin(i, cj == ci, grid.bins(run), &mut out)
+                });
             }
             out.counts.push((out.list.len() - before) as u32);
         }
@@ -650,6 +687,55 @@ impl<const D: usize> Search<'_, D> {
             }
         }
     }
+}
+
+/// How the side that searches a pair of collections is chosen (tests force either side).
+#[derive(Clone, Copy, Debug)]
+enum Plan {
+    Cheapest,
+    #[cfg_attr(not(test), allow(dead_code))]
+    SmallerSearches,
+    #[cfg_attr(not(test), allow(dead_code))]
+    LargerSearches,
+}
+
+/// Which side searches each pair of collections: for collections `a < b`, either every member
+/// of `a` searches `b`'s grid (a 3ᵈ stencil of bins at least as wide as `b`'s cut-off) or every
+/// member of `b` searches `a`'s (a stencil as wide as its reach). With a broad size
+/// distribution the small particles outnumber the large by far more than a large particle's
+/// reach outspans a small collection's bins, so past a few collections the large ones search:
+/// in a 20,000-disk packing at λ = 50, a small disk searching the five larger grids visits
+/// about 15 rows of mostly empty bins, while each large disk visits a few dozen rows of the
+/// small grid. The choice is made from the expected cost of both and never changes which pairs
+/// are listed.
+fn plan_searches<const D: usize>(
+    grids: &[BinGrid<D>],
+    upper: &[f64],
+    skin: f64,
+    plan: Plan,
+) -> Vec<bool> {
+    let c = grids.len();
+    let mut searches = vec![false; c * c];
+    for a in 0..c {
+        searches[a * c + a] = true;
+        for b in a + 1..c {
+            let reach = 0.5 * (upper[a] + upper[b]) + skin;
+            let forward = match plan {
+                Plan::Cheapest => {
+                    grids[b].search_cost(grids[a].members.len(), reach)
+                        <= grids[a].search_cost(grids[b].members.len(), reach)
+                }
+                Plan::SmallerSearches => true,
+                Plan::LargerSearches => false,
+            };
+            if forward {
+                searches[a * c + b] = true;
+            } else {
+                searches[b * c + a] = true;
+            }
+        }
+    }
+    searches
 }
 
 /// The chunks' rows joined into one compressed array: row starts, neighbors, and the image
@@ -776,6 +862,31 @@ mod tests {
                 let nl = NeighborList::build(&cell, &pos, &d, s).unwrap();
                 assert_eq!(listed(&nl), brute(&cell, &pos, &d, 0.5));
             }
+        }
+    }
+
+    /// Either side of a pair of collections may search it: both give every pair once, in 2d
+    /// and 3d, for tilted cells and sizes spread over several collections (a large particle's
+    /// reach then spans many bins of a small collection, wrapping around the cell).
+    #[test]
+    fn either_search_direction_lists_every_pair_once() {
+        let s = NeighborSettings {
+            skin: 0.4,
+            collection_ratio: 2.0,
+        };
+        for plan in [Plan::SmallerSearches, Plan::LargerSearches, Plan::Cheapest] {
+            for (seed, tilt) in [(7u64, 0.0), (8, -70.0)] {
+                let (cell, pos, d) = random_system::<2>(seed, 2500, 30.0, &[tilt], 110.0);
+                let nl = NeighborList::build_planned(&cell, &pos, &d, s, plan).unwrap();
+                assert_eq!(
+                    listed(&nl),
+                    brute(&cell, &pos, &d, 0.4),
+                    "{plan:?} tilt {tilt}"
+                );
+            }
+            let (cell, pos, d) = random_system::<3>(9, 1500, 8.0, &[9.0, -6.0, 11.0], 30.0);
+            let nl = NeighborList::build_planned(&cell, &pos, &d, s, plan).unwrap();
+            assert_eq!(listed(&nl), brute(&cell, &pos, &d, 0.4), "{plan:?} 3d");
         }
     }
 

@@ -53,6 +53,9 @@ pub struct Engine<const D: usize> {
     limit: TimeStepLimit,
     dmin: f64,
     last_stats: ForceSums,
+    /// The last step's final half-kick is still to be applied (see `step_once`); false
+    /// whenever control is outside the run loops.
+    kick_pending: bool,
 }
 
 /// LAMMPS's sphere mass from a diameter and density (`atom_style sphere`, also in 2d).
@@ -177,6 +180,7 @@ impl<const D: usize> Engine<D> {
                 .cloned()
                 .fold(f64::INFINITY, f64::min),
             last_stats: ForceSums::default(),
+            kick_pending: false,
         };
         e.rebuild(true)?;
         e.compute_forces(true);
@@ -221,6 +225,7 @@ impl<const D: usize> Engine<D> {
             timing: Timing::default(),
             limit,
             last_stats: ForceSums::default(),
+            kick_pending: false,
             st,
         };
         e.refresh_codes()?;

@@ -160,7 +160,12 @@ impl<const D: usize> Engine<D> {
         while !self.st.halted && self.st.step < self.st.params.max_steps {
             let next = self.st.step + 1;
             let check = next % k == 0;
-            self.step_once(check)?;
+            // every step whose velocities are read below gets its final half-kick now
+            let settle = check
+                || next % thermo_every == 0
+                || next >= self.st.params.max_steps
+                || (dump_every > 0 && next % dump_every == 0);
+            self.advance_one(check, settle)?;
             let t0 = Instant::now();
             let last = self.st.step >= self.st.params.max_steps;
             let mut ke = None;
@@ -214,8 +219,8 @@ impl<const D: usize> Engine<D> {
     /// Runs exactly `steps` more steps with no halt test or output (benchmarks, trajectories).
     pub fn advance(&mut self, steps: u64) -> Result<()> {
         self.in_pool(|e| {
-            for _ in 0..steps {
-                e.step_once(false)?;
+            for s in 0..steps {
+                e.advance_one(false, s + 1 == steps)?;
             }
             Ok(())
         })

@@ -162,6 +162,14 @@ impl<const D: usize> Engine<D> {
 
     /// Advances one step (`stats`: also gather contact statistics for the blow-up test).
     pub fn step_once(&mut self, stats: bool) -> Result<()> {
+        self.advance_one(stats, true)
+    }
+
+    /// One step. Without `settle`, the final half-kick is left to the next step's first pass
+    /// (it uses the same forces, and no velocity is read in between): the run loops settle
+    /// every step whose state is observed, and their last one, so no caller sees a state with
+    /// a kick pending.
+    pub(super) fn advance_one(&mut self, stats: bool, settle: bool) -> Result<()> {
         self.st.step += 1;
         let t0 = Instant::now();
         let h = self.st.domain.h();
@@ -171,6 +179,7 @@ impl<const D: usize> Engine<D> {
         let affine = (a, lo - a * lo0);
         let allowed = self.list.allowed_displacement(&h);
         let par = self.parallel();
+        let pending = std::mem::take(&mut self.kick_pending);
         let (p, f, dtfm, held, dt) = (
             &mut self.st.p,
             &self.st.f,
@@ -180,9 +189,9 @@ impl<const D: usize> Engine<D> {
         );
         let worst = if par {
             self.pool
-                .install(|| integrate::initial(p, f, dtfm, dt, held, &affine, true))
+                .install(|| integrate::initial(p, f, dtfm, dt, held, &affine, true, pending))
         } else {
-            integrate::initial(p, f, dtfm, dt, held, &affine, false)
+            integrate::initial(p, f, dtfm, dt, held, &affine, false, pending)
         };
         self.timing.integrate += t0.elapsed().as_secs_f64();
         if !(worst <= allowed * allowed) || allowed == 0.0 {
@@ -190,13 +199,17 @@ impl<const D: usize> Engine<D> {
         }
         self.compute_forces(stats);
         let t1 = Instant::now();
-        let (p, f, dtfm) = (&mut self.st.p, &self.st.f, &self.dtfm);
-        self.st.mv2 = if par {
-            self.pool
-                .install(|| integrate::final_kick(p, f, dtfm, true))
+        if settle {
+            let (p, f, dtfm) = (&mut self.st.p, &self.st.f, &self.dtfm);
+            self.st.mv2 = if par {
+                self.pool
+                    .install(|| integrate::final_kick(p, f, dtfm, true))
+            } else {
+                integrate::final_kick(p, f, dtfm, false)
+            };
         } else {
-            integrate::final_kick(p, f, dtfm, false)
-        };
+            self.kick_pending = true;
+        }
         let t2 = Instant::now();
         self.timing.integrate += (t2 - t1).as_secs_f64();
         if let Some(new) = self
