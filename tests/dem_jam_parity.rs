@@ -1,9 +1,14 @@
 //! Full jamming runs with both engines on several seeds: the native engine (deform-pressure)
 //! and LAMMPS ≥ 2024 (`fix deform/pressure`, the deck of `powerjam deck`), both through
 //! `powerjam jam`. The trajectories are chaotic, so the engines are compared statistically:
-//! φ, the rattler fraction φ_R and the non-rattler contact number Z_NR must agree within the
-//! spread between seeds. (A fast protocol keeps each LAMMPS run to seconds: p_a = 1e-3,
-//! r_max = 4e-3, Δt = 0.05, γ_n = 3, tol_ke = 1e-10; both engines run the same one.)
+//! the means over seeds of φ, the rattler fraction φ_R and the non-rattler contact number Z_NR
+//! must agree within four standard errors of their difference. (A bound of one seed-to-seed
+//! spread, used before, is crossed by chance about one time in five: every change of rounding,
+//! such as the order of a row's neighbors, re-rolls the trajectories and so the verdict. Four
+//! standard errors of five seeds are crossed by chance about once in 250 per quantity, and still
+//! catch a bias of 2.5 seed spreads: a wrong force law or barostat moves φ and Z_NR by far more.)
+//! A fast protocol keeps each LAMMPS run to seconds: p_a = 1e-3, r_max = 4e-3, Δt = 0.05,
+//! γ_n = 3, tol_ke = 1e-10; both engines run the same one.
 
 #[path = "common/dem.rs"]
 mod dem_common;
@@ -85,13 +90,13 @@ fn compare<const D: usize>(n: usize, lambda: f64, seeds: &[u64]) {
         let r: Vec<f64> = vals[0].iter().map(|v| v[q]).collect();
         let l: Vec<f64> = vals[1].iter().map(|v| v[q]).collect();
         let ((mr, sr), (ml, sl)) = (stats(&r), stats(&l));
-        let spread = sr.max(sl);
+        let se = (sr * sr / r.len() as f64 + sl * sl / l.len() as f64).sqrt();
         eprintln!(
             "{D}d {name}: rust {mr:.5} ± {sr:.5}, lammps {ml:.5} ± {sl:.5} (per seed {r:?} vs {l:?})"
         );
         assert!(
-            (mr - ml).abs() <= spread.max(1e-9),
-            "{name}: the engines differ by {} beyond the seed spread {spread}",
+            (mr - ml).abs() <= (4.0 * se).max(1e-9),
+            "{name}: the engines' means differ by {} beyond four standard errors ({se} each)",
             (mr - ml).abs()
         );
     }
@@ -99,10 +104,10 @@ fn compare<const D: usize>(n: usize, lambda: f64, seeds: &[u64]) {
 
 #[test]
 fn jammed_states_agree_within_the_seed_spread_3d() {
-    compare::<3>(200, 3.0, &[41, 42, 43]);
+    compare::<3>(200, 3.0, &[41, 42, 43, 47, 48]);
 }
 
 #[test]
 fn jammed_states_agree_within_the_seed_spread_2d() {
-    compare::<2>(200, 5.0, &[44, 45, 46]);
+    compare::<2>(200, 5.0, &[44, 45, 46, 49, 50]);
 }
