@@ -28,7 +28,7 @@ fi
 if [ ! -f "$W/b2d/final.data" ]; then
   $P jam "$W/b2/final.data" --masses surface --max-steps 80000 -o "$W/b2d"
 fi
-for s in b3 b2 b2d; do
+for s in b3 b3a b2 b2d; do
   $P bench dem "$W/$s/final.data" --steps 2000 --threads 1,2 --lammps --repeat 2 --json > "$W/$s.bench.json"
   $P bench dem "$W/$s/final.data" --steps 2000 --threads 1,2 --lammps --repeat 1
 done
