@@ -270,8 +270,9 @@ impl<const D: usize> BinGrid<D> {
     }
 }
 
-/// Cost of setting up the scan of one row of bins, in scanned members (measured on 2d
-/// λ = 50 and 3d λ = 10 packings; the choice of search direction is not sensitive to it).
+/// Cost of setting up the scan of one row of bins, in scanned members: a rough figure (a loop
+/// set-up and two reads of the bin starts against one distance test). Where this weight could
+/// flip the choice of side, both sides cost about the same.
 const ROW_COST: f64 = 4.0;
 
 fn bin_coords<const D: usize>(n: &[usize; D], s: &Vector<D>) -> [usize; D] {
@@ -705,7 +706,7 @@ enum Plan {
 /// distribution the small particles outnumber the large by far more than a large particle's
 /// reach outspans a small collection's bins, so past a few collections the large ones search:
 /// in a 20,000-disk packing at λ = 50, a small disk searching the five larger grids visits
-/// about 15 rows of mostly empty bins, while each large disk visits a few dozen rows of the
+/// about 15 rows of mostly empty bins, while each large disk visits about a dozen rows of the
 /// small grid. The choice is made from the expected cost of both and never changes which pairs
 /// are listed.
 fn plan_searches<const D: usize>(
