@@ -112,9 +112,12 @@ impl<const D: usize> Engine<D> {
         }
         let (frac, e_lim) = self.st.limits;
         if self.last_stats.max_overlap > frac {
+            // measured: 2d β 2.5 λ 50 from a dilute file crushes small disks between large ones
+            // at --rate-max 1e-3 and 3e-4 with the paper's masses, and runs with surface masses
             return bad(&format!(
                 "an overlap reached {:.3} of the smaller diameter (limit {frac:.3}, see \
-                 --overlap-fraction)",
+                 --overlap-fraction; with a broad size distribution the heavy large particles \
+                 crush small ones as the box closes in: --masses surface, or a lower --rate-max)",
                 self.last_stats.max_overlap
             ));
         }
