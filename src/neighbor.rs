@@ -192,8 +192,7 @@ impl<const D: usize> BinGrid<D> {
         for a in 0..D {
             let n = self.n[a];
             let x = s[a] * self.nf[a];
-            // s ∈ [0, 1): x ∈ [0, nₐ], and i32 keeps the cast one instruction
-            let c = (x as i32 as usize).min(n - 1);
+            let c = axis_bin(x, n);
             let f = x - c as f64;
             let r = reach * self.inv_slab[a];
             // truncation instead of ⌈·⌉ − 1 takes one bin too many only when the reach ends
@@ -276,11 +275,15 @@ impl<const D: usize> BinGrid<D> {
 const ROW_COST: f64 = 4.0;
 
 fn bin_coords<const D: usize>(n: &[usize; D], s: &Vector<D>) -> [usize; D] {
-    let mut c = [0usize; D];
-    for a in 0..D {
-        c[a] = ((s[a] * n[a] as f64) as usize).min(n[a] - 1);
-    }
-    c
+    std::array::from_fn(|a| axis_bin(s[a] * n[a] as f64, n[a]))
+}
+
+/// The bin along one axis of `n` bins of the point at `x = s·n` (`s` ∈ [0, 1), so `x` ∈ [0, n]):
+/// the one rule for binning members and for locating a searcher, which must agree. The cast
+/// through i32 keeps it one instruction.
+#[inline(always)]
+fn axis_bin(x: f64, n: usize) -> usize {
+    (x as i32 as usize).min(n - 1)
 }
 
 fn flat<const D: usize>(n: &[usize; D], c: &[usize; D]) -> usize {

@@ -8,24 +8,30 @@ use std::path::Path;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-fn jam(data: &Path, out: &Path, extra: &[&str]) -> Command {
+/// `powerjam jam DATA -o OUT`, quiet.
+fn jam_command(data: &Path, out: &Path) -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_powerjam"));
     c.arg("jam")
         .arg(data)
         .arg("-o")
         .arg(out)
-        .args([
-            "--max-steps",
-            "40000",
-            "--thermo-every",
-            "2000",
-            "--dump-every",
-            "5000",
-            "--checkpoint-every",
-            "0.2",
-        ])
-        .args(extra)
         .env("POWERJAM_NO_PROGRESS", "1");
+    c
+}
+
+fn jam(data: &Path, out: &Path, extra: &[&str]) -> Command {
+    let mut c = jam_command(data, out);
+    c.args([
+        "--max-steps",
+        "40000",
+        "--thermo-every",
+        "2000",
+        "--dump-every",
+        "5000",
+        "--checkpoint-every",
+        "0.2",
+    ])
+    .args(extra);
     c
 }
 
@@ -105,8 +111,7 @@ fn a_run_stopped_at_its_step_budget_goes_on_with_a_larger_one() {
     let pk = dem_common::dilute::<2>(7, 400, 3.0, 5.0, 0.3);
     powerjam::lammps::data::write_data(&data, &pk, "budget test").unwrap();
     let run = |out: &Path, steps: &str, resume: bool| {
-        let mut c = Command::new(env!("CARGO_BIN_EXE_powerjam"));
-        c.arg("jam").arg(&data).arg("-o").arg(out);
+        let mut c = jam_command(&data, out);
         c.args(["--thermo-every", "1000", "--dump-every", "2000"]);
         if !steps.is_empty() {
             c.args(["--max-steps", steps]);
@@ -114,7 +119,7 @@ fn a_run_stopped_at_its_step_budget_goes_on_with_a_larger_one() {
         if resume {
             c.arg("--resume");
         }
-        let st = c.env("POWERJAM_NO_PROGRESS", "1").status().unwrap();
+        let st = c.status().unwrap();
         assert!(st.success());
         let s: serde_json::Value =
             serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();

@@ -162,15 +162,14 @@ impl<const D: usize> Engine<D> {
         }
         while !self.st.halted && self.st.step < self.st.params.max_steps {
             let next = self.st.step + 1;
+            // what this step reports, decided before it runs: a step whose velocities are read
+            // below gets its final half-kick at once (a halt happens only on a check step)
             let check = next % k == 0;
-            // every step whose velocities are read below gets its final half-kick now
-            let settle = check
-                || next % thermo_every == 0
-                || next >= self.st.params.max_steps
-                || (dump_every > 0 && next % dump_every == 0);
-            self.advance_one(check, settle)?;
+            let last = next >= self.st.params.max_steps;
+            let thermo = next % thermo_every == 0;
+            let dump = dump_every > 0 && next % dump_every == 0;
+            self.advance_one(check, check || last || thermo || dump)?;
             let t0 = Instant::now();
-            let last = self.st.step >= self.st.params.max_steps;
             let mut ke = None;
             if check {
                 let e = self.kinetic();
@@ -188,13 +187,13 @@ impl<const D: usize> Engine<D> {
                 ke = Some(e);
             }
             let done = self.st.halted || last;
-            if self.st.step % thermo_every == 0 || done {
+            if thermo || done {
                 let e = ke.unwrap_or_else(|| self.kinetic());
                 let row = self.thermo_row(&e);
                 obs.thermo(&row)?;
                 self.st.thermo.push(row);
             }
-            if dump_every > 0 && (self.st.step % dump_every == 0 || done) {
+            if dump_every > 0 && (dump || done) {
                 obs.dump(self)?;
             }
             if check {
