@@ -121,9 +121,10 @@ fn finish<const D: usize>(
         out.iterations,
         "powerjam jam --protocol minimize",
     )?;
+    w.clock.stop();
     checkpoint::save_minimizer(
         &m,
-        clock.stamp(serde_json::json!({})),
+        w.clock.stamp(serde_json::json!({})),
         &dir.join("checkpoint.bin"),
     )?;
     let row = &out.final_row;
@@ -142,7 +143,7 @@ fn finish<const D: usize>(
     s.ke_per_particle = 0.0;
     s.pressure = ThermoRow::reported_pressure(D, &row.pressure);
     s.wall_seconds = out.wall;
-    s.wall_seconds_total = clock.total();
+    s.wall_seconds_total = w.clock.total();
     s.neighbor_builds = Some(out.neighbor_builds);
     s.resumed_from_step = resumed;
     s.evaluations = Some(out.evaluations);

@@ -211,10 +211,15 @@ impl Stage {
 /// time so far in its metadata (`wall_seconds`); a run resumed from a checkpoint without it
 /// (written before the count existed) does not know its earlier share, and says so by
 /// reporting no total rather than a short one.
+///
+/// A finished run stops its clock before it writes its last checkpoint, so that the checkpoint
+/// and the summary carry the same total: a resumption of the finished run then reports at
+/// least that total, never the total less the time the last checkpoint took to write.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct RunClock {
     start: std::time::Instant,
     before: Option<f64>,
+    stopped: Option<Option<f64>>,
 }
 
 impl RunClock {
@@ -223,6 +228,7 @@ impl RunClock {
         RunClock {
             start: std::time::Instant::now(),
             before: Some(0.0),
+            stopped: None,
         }
     }
 
@@ -231,11 +237,20 @@ impl RunClock {
         RunClock {
             start: std::time::Instant::now(),
             before: meta.get("wall_seconds").and_then(|v| v.as_f64()),
+            stopped: None,
         }
+    }
+
+    /// Stops the clock: from now on the total is the time up to this call.
+    pub(crate) fn stop(&mut self) {
+        self.stopped = Some(self.total());
     }
 
     /// Wall time of the whole run so far.
     pub(crate) fn total(&self) -> Option<f64> {
+        if let Some(t) = self.stopped {
+            return t;
+        }
         self.before.map(|b| b + self.start.elapsed().as_secs_f64())
     }
 
@@ -407,4 +422,28 @@ pub fn run(job: &JamRun) -> Result<Summary> {
     };
     crate::output::write_json(&job.output.join("summary.json"), &summary)?;
     Ok(summary)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::RunClock;
+
+    /// A finished run's last checkpoint and its summary carry one total, so a resumption of the
+    /// finished run reports no less than the run did (the clock kept running while the
+    /// checkpoint was written, and a fast resumption reported less).
+    #[test]
+    fn a_stopped_clock_hands_its_total_to_the_resumption() {
+        let mut clock = RunClock::fresh();
+        std::thread::sleep(std::time::Duration::from_millis(5));
+        clock.stop();
+        let meta = clock.stamp(serde_json::json!({}));
+        std::thread::sleep(std::time::Duration::from_millis(5));
+        let reported = clock.total().unwrap();
+        assert!(reported >= 0.005);
+        assert_eq!(meta["wall_seconds"].as_f64(), Some(reported));
+        let resumed = RunClock::resumed(&meta);
+        assert!(resumed.total().unwrap() >= reported);
+        // a checkpoint written before the count existed gives no total, not a short one
+        assert_eq!(RunClock::resumed(&serde_json::json!({})).total(), None);
+    }
 }

@@ -184,6 +184,7 @@ fn finish<const D: usize>(
         "powerjam jam (native engine)",
     )?;
     // the final state is a checkpoint too: resuming a finished run is a no-op
+    w.clock.stop();
     w.save(engine)?;
     let mut files = vec!["thermo.csv", "final.data", "final.dump", "checkpoint.bin"];
     if params.dump_every > 0 {
