@@ -521,3 +521,43 @@ fn a_run_stopped_at_its_budget_goes_on_with_a_larger_one() {
         std::fs::read(part.join("final.data")).unwrap()
     );
 }
+
+/// A minimisation whose whole checkpoint is lost (a run kept across machines with only its
+/// lean checkpoint) goes on from the lean one: at the iteration and evaluation count it
+/// reached, not from the start, and to a halted state that the outside judge accepts.
+#[test]
+fn a_run_goes_on_from_its_lean_checkpoint() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = generate(dir.path(), "2", "300", "0.3");
+    let part = dir.path().join("part");
+    let p_s = part.display().to_string();
+    let ok = |args: &[&str]| -> (serde_json::Value, String) {
+        let out = powerjam(args);
+        let err = String::from_utf8_lossy(&out.stderr).into_owned();
+        assert!(out.status.success(), "{err}");
+        (serde_json::from_slice(&out.stdout).unwrap(), err)
+    };
+    let base = ["jam", &data, "--protocol", "minimize", "--json"];
+    let (s, _) = ok(&[&base[..], &["--max-evaluations", "300", "-o", &p_s]].concat());
+    assert_eq!(s["halted"], false, "{s}");
+    let lean = part.join(powerjam::jam::LEAN_CHECKPOINT);
+    let whole = std::fs::metadata(part.join("checkpoint.bin"))
+        .unwrap()
+        .len();
+    // without the correction pairs (each two vectors as long as the variables)
+    assert!(std::fs::metadata(&lean).unwrap().len() < whole);
+    std::fs::remove_file(part.join("checkpoint.bin")).unwrap();
+    let (more, err) = ok(&[
+        &base[..],
+        &["--resume", "--max-evaluations", "2000000", "-o", &p_s],
+    ]
+    .concat());
+    assert!(err.contains("checkpoint-lean.bin at iteration"), "{err}");
+    assert_eq!(more["resumed_from_step"], s["steps"], "{more}");
+    assert_eq!(more["halted"], true, "{more}");
+    assert!(more["evaluations"].as_u64().unwrap() > s["evaluations"].as_u64().unwrap());
+    judge::<2>(&part.join("final.data"), (0.8, 0.92));
+    // the thermo table keeps the rows of the first process
+    let rows = std::fs::read_to_string(part.join("thermo.csv")).unwrap();
+    assert!(rows.lines().nth(1).unwrap().starts_with("0,"), "{rows}");
+}

@@ -3,7 +3,10 @@
 //! The command line becomes a [`JamRun`] and the library's [`crate::jam::run`] does the rest:
 //! start or resume, run to the halt, and write `thermo.csv`, `final.data`, `final.dump`,
 //! `traj.dump` (every `--dump-every` steps), `checkpoint.bin` (native engine, every
-//! `--checkpoint-every` seconds; `--resume` continues from it, bit for bit) and `summary.json`.
+//! `--checkpoint-every` seconds; `--resume` continues from it, bit for bit), for a minimisation
+//! also `checkpoint-lean.bin` (the state without its L-BFGS history, a tenth of the size, to keep
+//! with results: `--resume` falls back on it where `checkpoint.bin` is missing), and
+//! `summary.json`.
 
 use std::path::PathBuf;
 
@@ -75,7 +78,8 @@ pub struct Args {
     #[arg(long, default_value_t = 60.0)]
     pub checkpoint_every: f64,
     /// Continue from OUT/checkpoint.bin (the protocol options stored there win, except
-    /// --max-steps and --max-evaluations when given: a run stopped at its budget goes on).
+    /// --max-steps and --max-evaluations when given: a run stopped at its budget goes on);
+    /// a minimisation without it continues from OUT/checkpoint-lean.bin.
     #[arg(long)]
     pub resume: bool,
     /// Accept a τ or Δt beyond the stability limits (to study the instability; the run stops

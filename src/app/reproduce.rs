@@ -25,7 +25,9 @@
 //!
 //! Resumable: a system whose `system.json` exists is done and skipped; a jam that was stopped
 //! continues from its checkpoint. Each system's folder is complete the moment its
-//! `system.json` appears, so the results can be committed system by system.
+//! `system.json` appears, so the results can be committed system by system; a jam that takes
+//! longer than a machine is held keeps `jam/checkpoint-lean.bin` (and `jam/thermo.csv`) with
+//! the results, from which it continues on the next machine.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};

@@ -123,20 +123,34 @@ fn parse_header(path: &Path, b: &[u8]) -> Result<Header> {
 
 /// Reads only the header of the checkpoint at `path`.
 pub fn header(path: &Path) -> Result<Header> {
-    let mut b = Vec::with_capacity(HEADER.max(OLD_MAGICS[0].len()));
+    let want = HEADER.max(OLD_MAGICS[0].len()) as u64;
+    let mut b = Vec::new();
     std::fs::File::open(path)
-        .and_then(|f| f.take(b.capacity() as u64).read_to_end(&mut b))
+        .and_then(|f| f.take(want).read_to_end(&mut b))
         .map_err(|e| Error::io(path, e))?;
+    if b.starts_with(&[0x1f, 0x8b]) {
+        let mut plain = Vec::new();
+        std::fs::File::open(path)
+            .and_then(|f| {
+                flate2::read::GzDecoder::new(f)
+                    .take(want)
+                    .read_to_end(&mut plain)
+            })
+            .map_err(|e| Error::io(path, e))?;
+        b = plain;
+    }
     parse_header(path, &b)
 }
 
-/// Writes `state` of a `dim`-dimensional run of `kind` to `path`, atomically, with `meta`.
+/// Writes `state` of a `dim`-dimensional run of `kind` to `path`, atomically, with `meta`;
+/// gzipped where `gzip` (the reader recognises either).
 fn write<T: Serialize>(
     path: &Path,
     kind: Kind,
     dim: usize,
     state: &T,
     meta: &serde_json::Value,
+    gzip: bool,
 ) -> Result<()> {
     let mut b = Vec::with_capacity(1 << 16);
     b.extend_from_slice(MAGIC);
@@ -147,7 +161,15 @@ fn write<T: Serialize>(
         .map_err(|e| Error::External(format!("cannot encode the {} state: {e}", kind.word())))?;
     let crc = crc32fast::hash(&b);
     b.extend_from_slice(&crc.to_le_bytes());
-    write_atomic(path, |w| w.write_all(&b))
+    if gzip {
+        write_atomic(path, |w| {
+            let mut e = flate2::write::GzEncoder::new(w, flate2::Compression::new(6));
+            e.write_all(&b)?;
+            e.finish().map(|_| ())
+        })
+    } else {
+        write_atomic(path, |w| w.write_all(&b))
+    }
 }
 
 /// Reads a checkpoint of `kind` (and of dimension `dim` when `Some`): its dimension, state and
@@ -157,7 +179,22 @@ fn read<T: DeserializeOwned>(
     kind: Kind,
     dim: Option<usize>,
 ) -> Result<(usize, T, serde_json::Value)> {
-    let b = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let mut b = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    if b.starts_with(&[0x1f, 0x8b]) {
+        let mut plain = Vec::new();
+        flate2::read::GzDecoder::new(&b[..])
+            .read_to_end(&mut plain)
+            .map_err(|e| {
+                Error::parse(
+                    path,
+                    0,
+                    format!(
+                        "the gzipped checkpoint cannot be read ({e}): it is damaged or cut short"
+                    ),
+                )
+            })?;
+        b = plain;
+    }
     let head = parse_header(path, &b)?;
     if b.len() < HEADER + CRC {
         return Err(Error::parse(path, 0, "checkpoint is truncated"));
@@ -206,7 +243,7 @@ pub fn save<const D: usize>(
     meta: serde_json::Value,
     path: &Path,
 ) -> Result<()> {
-    write(path, Kind::Engine, D, engine.state(), &meta)
+    write(path, Kind::Engine, D, engine.state(), &meta, false)
 }
 
 /// The dimension stored in a checkpoint (of either kind).
@@ -235,7 +272,18 @@ pub fn save_minimizer<const D: usize>(
     meta: serde_json::Value,
     path: &Path,
 ) -> Result<()> {
-    write(path, Kind::Minimizer, D, &m.snapshot(), &meta)
+    write(path, Kind::Minimizer, D, &m.snapshot(), &meta, false)
+}
+
+/// Saves a minimiser's state without its history ([`MinimizeState::without_history`]),
+/// atomically, in the same format gzipped (its per-particle constants and the preconditioner's
+/// repeated stiffnesses halve it: 17 → 8.3 MB at 231,227 spheres): [`load_minimizer`] reads either.
+pub fn save_minimizer_lean<const D: usize>(
+    m: &Minimizer<D>,
+    meta: serde_json::Value,
+    path: &Path,
+) -> Result<()> {
+    write(path, Kind::Minimizer, D, &m.lean_snapshot(), &meta, true)
 }
 
 /// True when `path` holds a minimiser checkpoint (not an engine one).
@@ -269,19 +317,50 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("c.bin");
         let meta = serde_json::json!({"traj_bytes": 1234});
-        write(&path, Kind::Engine, 2, &awkward(), &meta).unwrap();
-        assert_eq!(
-            header(&path).unwrap(),
-            Header {
-                kind: Kind::Engine,
-                dim: 2
-            }
-        );
-        let (dim, v, m): (_, Vec<f64>, _) = read(&path, Kind::Engine, Some(2)).unwrap();
-        assert_eq!(dim, 2);
-        assert_eq!(m, meta);
-        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-        assert_eq!(bits(&v), bits(&awkward()));
+        for gzip in [false, true] {
+            write(&path, Kind::Engine, 2, &awkward(), &meta, gzip).unwrap();
+            assert_eq!(
+                std::fs::read(&path).unwrap().starts_with(&[0x1f, 0x8b]),
+                gzip
+            );
+            assert_eq!(
+                header(&path).unwrap(),
+                Header {
+                    kind: Kind::Engine,
+                    dim: 2
+                }
+            );
+            let (dim, v, m): (_, Vec<f64>, _) = read(&path, Kind::Engine, Some(2)).unwrap();
+            assert_eq!(dim, 2);
+            assert_eq!(m, meta);
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&v), bits(&awkward()));
+        }
+    }
+
+    /// A lean checkpoint cut short (a copy that stopped) is refused by name, not half-read.
+    #[test]
+    fn a_gzipped_checkpoint_cut_short_is_named() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("c.bin");
+        let long: Vec<f64> = (0..10_000).map(|k| (k as f64).sqrt()).collect();
+        write(
+            &path,
+            Kind::Minimizer,
+            3,
+            &long,
+            &serde_json::Value::Null,
+            true,
+        )
+        .unwrap();
+        let good = std::fs::read(&path).unwrap();
+        std::fs::write(&path, &good[..good.len() / 2]).unwrap();
+        let err = read::<Vec<f64>>(&path, Kind::Minimizer, None)
+            .expect_err("refused")
+            .to_string();
+        assert!(err.contains("damaged or cut short"), "{err}");
+        // the header alone is still legible: the file says what it was
+        assert!(is_minimizer(&path));
     }
 
     #[test]
@@ -289,7 +368,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("c.bin");
         let null = serde_json::Value::Null;
-        write(&path, Kind::Minimizer, 3, &awkward(), &null).unwrap();
+        write(&path, Kind::Minimizer, 3, &awkward(), &null, false).unwrap();
         let err = |k, d| {
             read::<Vec<f64>>(&path, k, d)
                 .expect_err("refused")

@@ -17,7 +17,11 @@ pub(super) fn run(job: &JamRun) -> Result<Summary> {
         ));
     }
     let threads = job.options.threads;
-    let ckpt = job.checkpoint_path();
+    let full = job.checkpoint_path();
+    let lean = lean_path(job);
+    // the whole state where it is here; else the lean one, which a run on another machine
+    // finds beside the results it was kept with
+    let ckpt = if full.is_file() { full } else { lean };
     if job.resume && ckpt.is_file() {
         if !checkpoint::is_minimizer(&ckpt) {
             return Err(Error::Param(format!(
@@ -31,6 +35,12 @@ pub(super) fn run(job: &JamRun) -> Result<Summary> {
         }
         let from = state.iterations();
         eprintln!("resuming {} at iteration {from}", ckpt.display());
+        if ckpt == lean_path(job) {
+            eprintln!(
+                "  (the lean checkpoint: the neighbor list is rebuilt and the L-BFGS history \
+                 restarts, so the run goes on along another path in round-off)"
+            );
+        }
         let clock = RunClock::resumed(&meta);
         return match dim {
             2 => finish(
@@ -57,6 +67,16 @@ pub(super) fn run(job: &JamRun) -> Result<Summary> {
         AnyPacking::Two(p) => finish(job, Minimizer::new(&p, params, threads)?, None, clock),
         AnyPacking::Three(p) => finish(job, Minimizer::new(&p, params, threads)?, None, clock),
     }
+}
+
+/// The minimiser's state without its history, written beside `checkpoint.bin` at each
+/// checkpoint: 8.3 MB at 231,227 spheres, where the whole state is 133 MB,
+/// so that a jam longer than a machine's lease can be kept with the results and resumed
+/// elsewhere.
+pub const LEAN_CHECKPOINT: &str = "checkpoint-lean.bin";
+
+fn lean_path(job: &JamRun) -> PathBuf {
+    job.output.join(LEAN_CHECKPOINT)
 }
 
 /// The minimiser's outputs while it runs: progress bar and periodic checkpoints.
@@ -88,7 +108,8 @@ impl<const D: usize> MinimizeObserver<D> for Watcher {
         }
         super::write_minimize_csv(&self.dir.join("thermo.csv"), D, m.thermo_rows())?;
         let meta = self.clock.stamp(serde_json::json!({}));
-        checkpoint::save_minimizer(m, meta, &self.dir.join("checkpoint.bin"))?;
+        checkpoint::save_minimizer(m, meta.clone(), &self.dir.join("checkpoint.bin"))?;
+        checkpoint::save_minimizer_lean(m, meta, &self.dir.join(LEAN_CHECKPOINT))?;
         self.last = Instant::now();
         Ok(())
     }
@@ -122,11 +143,9 @@ fn finish<const D: usize>(
         "powerjam jam --protocol minimize",
     )?;
     w.clock.stop();
-    checkpoint::save_minimizer(
-        &m,
-        w.clock.stamp(serde_json::json!({})),
-        &dir.join("checkpoint.bin"),
-    )?;
+    let meta = w.clock.stamp(serde_json::json!({}));
+    checkpoint::save_minimizer(&m, meta.clone(), &dir.join("checkpoint.bin"))?;
+    checkpoint::save_minimizer_lean(&m, meta, &dir.join(LEAN_CHECKPOINT))?;
     let row = &out.final_row;
     let mut s = Summary::base(
         job,
@@ -135,7 +154,13 @@ fn finish<const D: usize>(
         D,
         m.len(),
         job.protocol.get(D).clone(),
-        &["thermo.csv", "final.data", "final.dump", "checkpoint.bin"],
+        &[
+            "thermo.csv",
+            "final.data",
+            "final.dump",
+            "checkpoint.bin",
+            LEAN_CHECKPOINT,
+        ],
     );
     s.halted = out.halted;
     s.steps = out.iterations;

@@ -28,6 +28,7 @@
 pub mod hybrid;
 mod lammps;
 mod minimize;
+pub use minimize::LEAN_CHECKPOINT;
 mod native;
 mod tables;
 

@@ -130,6 +130,11 @@ impl Lbfgs {
         self.pairs.is_empty()
     }
 
+    /// An empty history with this one's memory.
+    pub fn emptied(&self) -> Self {
+        Lbfgs::new(self.memory)
+    }
+
     /// Drops the history (after a restart of the variables or a failed line search).
     pub fn clear(&mut self) {
         while let Some(p) = self.pairs.pop_back() {

@@ -250,6 +250,11 @@ impl<const D: usize> Minimizer<D> {
         st
     }
 
+    /// The state to keep beside results: all but the history ([`MinimizeState::without_history`]).
+    pub fn lean_snapshot(&self) -> MinimizeState {
+        self.st.without_history()
+    }
+
     /// Builds the neighbor list for particles at `held` in the cell of strain `a`.
     fn build_list(&mut self, held: Vec<Vector<D>>, a: Matrix<D>) -> Result<()> {
         let cell = self.domain(&a).to_cell()?;

@@ -300,6 +300,42 @@ pub struct MinimizeState {
 }
 
 impl MinimizeState {
+    /// This state without its L-BFGS history and the neighbor list's build positions: an eighth
+    /// of the whole state (the ten correction pairs are twenty vectors as long as the
+    /// variables), small enough to keep beside a long run's results. A run resumed from it
+    /// rebuilds its list and restarts the history, as the minimiser does itself at every
+    /// restart of the reference cell; it continues the same minimisation on another path in
+    /// round-off, not bit for bit.
+    pub fn without_history(&self) -> MinimizeState {
+        MinimizeState {
+            params: self.params.clone(),
+            dim: self.dim,
+            order: self.order.clone(),
+            ids: self.ids.clone(),
+            types: self.types.clone(),
+            diam: self.diam.clone(),
+            dens: self.dens.clone(),
+            image: self.image.clone(),
+            lo: self.lo.clone(),
+            h_ref: self.h_ref.clone(),
+            z: self.z.clone(),
+            precond: self.precond.clone(),
+            lbfgs: self.lbfgs.emptied(),
+            contacts_at_restart: self.contacts_at_restart,
+            iterations: self.iterations,
+            evaluations: self.evaluations,
+            restarts: self.restarts,
+            builds: self.builds,
+            stalls: self.stalls,
+            capped: self.capped,
+            backtracks: self.backtracks,
+            halted: self.halted,
+            thermo: self.thermo.clone(),
+            held: Vec::new(),
+            held_a: Vec::new(),
+        }
+    }
+
     /// Iterations done.
     pub fn iterations(&self) -> u64 {
         self.iterations
