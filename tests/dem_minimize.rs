@@ -481,6 +481,14 @@ fn bench_minimize_continues_a_checkpoint_and_leaves_it_alone() {
     assert!(err.contains("has halted"), "{err}");
 }
 
+/// A `--json` run that must succeed: its summary and its standard error.
+fn json_of(args: &[&str]) -> (serde_json::Value, String) {
+    let out = powerjam(args);
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(out.status.success(), "{err}");
+    (serde_json::from_slice(&out.stdout).unwrap(), err)
+}
+
 /// A minimisation stopped at --max-evaluations goes on when resumed with a larger budget (the
 /// checkpoint's own budget stops it again at once), and ends bit for bit where a run that was
 /// never stopped ends.
@@ -491,15 +499,7 @@ fn a_run_stopped_at_its_budget_goes_on_with_a_larger_one() {
     let whole = dir.path().join("whole");
     let part = dir.path().join("part");
     let (w_s, p_s) = (whole.display().to_string(), part.display().to_string());
-    let ok = |args: &[&str]| -> serde_json::Value {
-        let out = powerjam(args);
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        serde_json::from_slice(&out.stdout).unwrap()
-    };
+    let ok = |args: &[&str]| json_of(args).0;
     let base = ["jam", &data, "--protocol", "minimize", "--json"];
     let w = ok(&[&base[..], &["-o", &w_s]].concat());
     assert_eq!(w["halted"], true, "{w}");
@@ -531,12 +531,7 @@ fn a_run_goes_on_from_its_lean_checkpoint() {
     let data = generate(dir.path(), "2", "300", "0.3");
     let part = dir.path().join("part");
     let p_s = part.display().to_string();
-    let ok = |args: &[&str]| -> (serde_json::Value, String) {
-        let out = powerjam(args);
-        let err = String::from_utf8_lossy(&out.stderr).into_owned();
-        assert!(out.status.success(), "{err}");
-        (serde_json::from_slice(&out.stdout).unwrap(), err)
-    };
+    let ok = json_of;
     let base = ["jam", &data, "--protocol", "minimize", "--json"];
     let (s, _) = ok(&[&base[..], &["--max-evaluations", "300", "-o", &p_s]].concat());
     assert_eq!(s["halted"], false, "{s}");
