@@ -531,9 +531,8 @@ fn a_run_goes_on_from_its_lean_checkpoint() {
     let data = generate(dir.path(), "2", "300", "0.3");
     let part = dir.path().join("part");
     let p_s = part.display().to_string();
-    let ok = json_of;
     let base = ["jam", &data, "--protocol", "minimize", "--json"];
-    let (s, _) = ok(&[&base[..], &["--max-evaluations", "300", "-o", &p_s]].concat());
+    let (s, _) = json_of(&[&base[..], &["--max-evaluations", "300", "-o", &p_s]].concat());
     assert_eq!(s["halted"], false, "{s}");
     let lean = part.join(powerjam::jam::LEAN_CHECKPOINT);
     let whole = std::fs::metadata(part.join("checkpoint.bin"))
@@ -542,11 +541,13 @@ fn a_run_goes_on_from_its_lean_checkpoint() {
     // without the correction pairs (each two vectors as long as the variables)
     assert!(std::fs::metadata(&lean).unwrap().len() < whole);
     std::fs::remove_file(part.join("checkpoint.bin")).unwrap();
-    let (more, err) = ok(&[
-        &base[..],
-        &["--resume", "--max-evaluations", "2000000", "-o", &p_s],
-    ]
-    .concat());
+    let (more, err) = json_of(
+        &[
+            &base[..],
+            &["--resume", "--max-evaluations", "2000000", "-o", &p_s],
+        ]
+        .concat(),
+    );
     assert!(err.contains("checkpoint-lean.bin at iteration"), "{err}");
     assert_eq!(more["resumed_from_step"], s["steps"], "{more}");
     assert_eq!(more["halted"], true, "{more}");

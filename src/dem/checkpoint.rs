@@ -121,24 +121,46 @@ fn parse_header(path: &Path, b: &[u8]) -> Result<Header> {
     })
 }
 
+/// The first two bytes of a gzip stream (RFC 1952), which no plain checkpoint starts with.
+const GZIP_MAGIC: [u8; 2] = [0x1f, 0x8b];
+
+/// The bytes of the checkpoint at `path` (at most `limit` of them), decompressed where the file
+/// is gzipped: one reader for both encodings, so that the header and the whole state are read
+/// the same way.
+fn read_plain(path: &Path, limit: Option<u64>) -> Result<Vec<u8>> {
+    use std::io::BufRead;
+    let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let size = file.metadata().map_err(|e| Error::io(path, e))?.len();
+    let limit = limit.unwrap_or(u64::MAX);
+    let mut r = std::io::BufReader::new(file);
+    let gzipped = r
+        .fill_buf()
+        .map_err(|e| Error::io(path, e))?
+        .starts_with(&GZIP_MAGIC);
+    let src: Box<dyn Read> = if gzipped {
+        Box::new(flate2::bufread::GzDecoder::new(r))
+    } else {
+        Box::new(r)
+    };
+    // a plain file is read into one allocation of its size, as `fs::read` does
+    let mut b = Vec::with_capacity(size.min(limit) as usize);
+    src.take(limit).read_to_end(&mut b).map_err(|e| {
+        if gzipped {
+            Error::parse(
+                path,
+                0,
+                format!("the gzipped checkpoint cannot be read ({e}): it is damaged or cut short"),
+            )
+        } else {
+            Error::io(path, e)
+        }
+    })?;
+    Ok(b)
+}
+
 /// Reads only the header of the checkpoint at `path`.
 pub fn header(path: &Path) -> Result<Header> {
-    let want = HEADER.max(OLD_MAGICS[0].len()) as u64;
-    let mut b = Vec::new();
-    std::fs::File::open(path)
-        .and_then(|f| f.take(want).read_to_end(&mut b))
-        .map_err(|e| Error::io(path, e))?;
-    if b.starts_with(&[0x1f, 0x8b]) {
-        let mut plain = Vec::new();
-        std::fs::File::open(path)
-            .and_then(|f| {
-                flate2::read::GzDecoder::new(f)
-                    .take(want)
-                    .read_to_end(&mut plain)
-            })
-            .map_err(|e| Error::io(path, e))?;
-        b = plain;
-    }
+    let b = read_plain(path, Some(HEADER.max(OLD_MAGICS[0].len()) as u64))?;
     parse_header(path, &b)
 }
 
@@ -179,22 +201,7 @@ fn read<T: DeserializeOwned>(
     kind: Kind,
     dim: Option<usize>,
 ) -> Result<(usize, T, serde_json::Value)> {
-    let mut b = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    if b.starts_with(&[0x1f, 0x8b]) {
-        let mut plain = Vec::new();
-        flate2::read::GzDecoder::new(&b[..])
-            .read_to_end(&mut plain)
-            .map_err(|e| {
-                Error::parse(
-                    path,
-                    0,
-                    format!(
-                        "the gzipped checkpoint cannot be read ({e}): it is damaged or cut short"
-                    ),
-                )
-            })?;
-        b = plain;
-    }
+    let b = read_plain(path, None)?;
     let head = parse_header(path, &b)?;
     if b.len() < HEADER + CRC {
         return Err(Error::parse(path, 0, "checkpoint is truncated"));
@@ -319,10 +326,7 @@ mod tests {
         let meta = serde_json::json!({"traj_bytes": 1234});
         for gzip in [false, true] {
             write(&path, Kind::Engine, 2, &awkward(), &meta, gzip).unwrap();
-            assert_eq!(
-                std::fs::read(&path).unwrap().starts_with(&[0x1f, 0x8b]),
-                gzip
-            );
+            assert_eq!(std::fs::read(&path).unwrap().starts_with(&GZIP_MAGIC), gzip);
             assert_eq!(
                 header(&path).unwrap(),
                 Header {

@@ -1,6 +1,6 @@
 //! The minimisation route: start or resume the enthalpy minimiser, run it to the halt, write.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use super::{JamRun, Method, RunClock, Summary};
@@ -18,10 +18,10 @@ pub(super) fn run(job: &JamRun) -> Result<Summary> {
     }
     let threads = job.options.threads;
     let full = job.checkpoint_path();
-    let lean = lean_path(job);
     // the whole state where it is here; else the lean one, which a run on another machine
     // finds beside the results it was kept with
-    let ckpt = if full.is_file() { full } else { lean };
+    let lean = !full.is_file();
+    let ckpt = if lean { lean_path(job) } else { full };
     if job.resume && ckpt.is_file() {
         if !checkpoint::is_minimizer(&ckpt) {
             return Err(Error::Param(format!(
@@ -35,7 +35,7 @@ pub(super) fn run(job: &JamRun) -> Result<Summary> {
         }
         let from = state.iterations();
         eprintln!("resuming {} at iteration {from}", ckpt.display());
-        if ckpt == lean_path(job) {
+        if lean {
             eprintln!(
                 "  (the lean checkpoint: the neighbor list is rebuilt and the L-BFGS history \
                  restarts, so the run goes on along another path in round-off)"
@@ -79,6 +79,13 @@ fn lean_path(job: &JamRun) -> PathBuf {
     job.output.join(LEAN_CHECKPOINT)
 }
 
+/// Both checkpoints of `m` in `dir`, stamped with the run's time so far.
+fn save_checkpoints<const D: usize>(m: &Minimizer<D>, clock: &RunClock, dir: &Path) -> Result<()> {
+    let meta = clock.stamp(serde_json::json!({}));
+    checkpoint::save_minimizer(m, meta.clone(), &dir.join("checkpoint.bin"))?;
+    checkpoint::save_minimizer_lean(m, meta, &dir.join(LEAN_CHECKPOINT))
+}
+
 /// The minimiser's outputs while it runs: progress bar and periodic checkpoints.
 struct Watcher {
     pressure: f64,
@@ -107,9 +114,7 @@ impl<const D: usize> MinimizeObserver<D> for Watcher {
             return Ok(());
         }
         super::write_minimize_csv(&self.dir.join("thermo.csv"), D, m.thermo_rows())?;
-        let meta = self.clock.stamp(serde_json::json!({}));
-        checkpoint::save_minimizer(m, meta.clone(), &self.dir.join("checkpoint.bin"))?;
-        checkpoint::save_minimizer_lean(m, meta, &self.dir.join(LEAN_CHECKPOINT))?;
+        save_checkpoints(m, &self.clock, &self.dir)?;
         self.last = Instant::now();
         Ok(())
     }
@@ -143,9 +148,7 @@ fn finish<const D: usize>(
         "powerjam jam --protocol minimize",
     )?;
     w.clock.stop();
-    let meta = w.clock.stamp(serde_json::json!({}));
-    checkpoint::save_minimizer(&m, meta.clone(), &dir.join("checkpoint.bin"))?;
-    checkpoint::save_minimizer_lean(&m, meta, &dir.join(LEAN_CHECKPOINT))?;
+    save_checkpoints(&m, &w.clock, dir)?;
     let row = &out.final_row;
     let mut s = Summary::base(
         job,

@@ -220,7 +220,8 @@ impl Stage {
 pub(crate) struct RunClock {
     start: std::time::Instant,
     before: Option<f64>,
-    stopped: Option<Option<f64>>,
+    /// When the clock was stopped (the total counts up to then).
+    stopped_at: Option<std::time::Instant>,
 }
 
 impl RunClock {
@@ -229,7 +230,7 @@ impl RunClock {
         RunClock {
             start: std::time::Instant::now(),
             before: Some(0.0),
-            stopped: None,
+            stopped_at: None,
         }
     }
 
@@ -238,21 +239,20 @@ impl RunClock {
         RunClock {
             start: std::time::Instant::now(),
             before: meta.get("wall_seconds").and_then(|v| v.as_f64()),
-            stopped: None,
+            stopped_at: None,
         }
     }
 
     /// Stops the clock: from now on the total is the time up to this call.
     pub(crate) fn stop(&mut self) {
-        self.stopped = Some(self.total());
+        self.stopped_at = Some(std::time::Instant::now());
     }
 
     /// Wall time of the whole run so far.
     pub(crate) fn total(&self) -> Option<f64> {
-        if let Some(t) = self.stopped {
-            return t;
-        }
-        self.before.map(|b| b + self.start.elapsed().as_secs_f64())
+        let end = self.stopped_at.unwrap_or_else(std::time::Instant::now);
+        self.before
+            .map(|b| b + end.duration_since(self.start).as_secs_f64())
     }
 
     /// `meta` with the time so far added (left out where it is not known).
