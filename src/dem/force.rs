@@ -117,21 +117,25 @@ const TRIALS: u32 = 4;
 const RETUNE: u32 = 2000;
 
 impl LoopChoice {
-    /// The loop for the next evaluation, and whether it is a trial to be timed.
-    fn next(&mut self) -> (bool, bool) {
+    /// Whether the next evaluation takes the two-pass loop.
+    fn next(&mut self) -> bool {
         if self.since == 0 {
             self.best = [f64::INFINITY; 2];
         }
-        if self.since < 2 * TRIALS {
-            (self.since % 2 == 1, true)
-        } else {
-            (self.two_pass, false)
+        match self.trial() {
+            Some(two_pass) => two_pass,
+            None => self.two_pass,
         }
     }
 
-    /// Records an evaluation (its time if it was a trial).
-    fn done(&mut self, two_pass: bool, trial: bool, seconds: f64) {
-        if trial {
+    /// The loop the current evaluation tries, where it is one of the timed trials.
+    fn trial(&self) -> Option<bool> {
+        (self.since < 2 * TRIALS).then_some(self.since % 2 == 1)
+    }
+
+    /// Records the time of the evaluation [`LoopChoice::next`] chose the loop for.
+    fn done(&mut self, seconds: f64) {
+        if let Some(two_pass) = self.trial() {
             let b = &mut self.best[two_pass as usize];
             *b = b.min(seconds);
             if self.since == 2 * TRIALS - 1 {
@@ -162,7 +166,7 @@ pub fn compute<const D: usize>(
     let n = p.len();
     let (start, nbr) = list.raw();
     let chunks = chunks.max(1).min(n.max(1));
-    let (two_pass, trial) = scratch.choice.next();
+    let two_pass = scratch.choice.next();
     let clock = std::time::Instant::now();
     let kernel = |a: usize, b: usize, buf: &mut [Vector<D>]| match (two_pass, stats) {
         (false, false) => rows::<D, false, false>(law, p, start, nbr, codes, shifts, a, b, buf),
@@ -170,20 +174,32 @@ pub fn compute<const D: usize>(
         (true, false) => rows::<D, false, true>(law, p, start, nbr, codes, shifts, a, b, buf),
         (true, true) => rows::<D, true, true>(law, p, start, nbr, codes, shifts, a, b, buf),
     };
-    if chunks == 1 {
+    let sums = if chunks == 1 {
         f.iter_mut().for_each(|v| *v = Vector::<D>::zeros());
-        let sums = kernel(0, n, f);
-        scratch
-            .choice
-            .done(two_pass, trial, clock.elapsed().as_secs_f64());
-        return sums;
-    }
-    // contiguous row ranges of about equal pair counts
-    let key = (n, nbr.len(), chunks);
+        kernel(0, n, f)
+    } else {
+        chunked(f, scratch, chunks, nbr.len(), start, kernel)
+    };
+    scratch.choice.done(clock.elapsed().as_secs_f64());
+    sums
+}
+
+/// The pair loop split into `chunks` contiguous row ranges of about equal pair counts, each into
+/// its own force buffer, the buffers then added in chunk order.
+fn chunked<const D: usize>(
+    f: &mut [Vector<D>],
+    scratch: &mut ForceScratch<D>,
+    chunks: usize,
+    pairs: usize,
+    start: &[u32],
+    kernel: impl Fn(usize, usize, &mut [Vector<D>]) -> ForceSums + Sync,
+) -> ForceSums {
+    let n = f.len();
+    let key = (n, pairs, chunks);
     if scratch.split_for != key {
         scratch.splits.clear();
         scratch.splits.push(0);
-        let total = nbr.len().max(1);
+        let total = pairs.max(1);
         let mut c = 1;
         for i in 0..n {
             if c < chunks && start[i] as usize * chunks >= c * total {
@@ -217,9 +233,6 @@ pub fn compute<const D: usize>(
             .collect()
     };
     reduce(f, scratch, chunks);
-    scratch
-        .choice
-        .done(two_pass, trial, clock.elapsed().as_secs_f64());
     let mut total = ForceSums::default();
     for s in &sums {
         total.add(s);
@@ -486,22 +499,24 @@ mod tests {
         let mut c = LoopChoice::default();
         // trials alternate, starting with the branching loop; the two-pass one is faster here
         for k in 0..2 * TRIALS {
-            let (two_pass, trial) = c.next();
-            assert!(trial);
+            let two_pass = c.next();
+            assert_eq!(c.trial(), Some(two_pass));
             assert_eq!(two_pass, k % 2 == 1);
-            c.done(two_pass, trial, if two_pass { 1.0 } else { 1.2 + k as f64 });
+            c.done(if two_pass { 1.0 } else { 1.2 + k as f64 });
         }
         for _ in 2 * TRIALS..RETUNE {
-            assert_eq!(c.next(), (true, false));
-            c.done(true, false, 9.0);
+            assert!(c.next());
+            assert_eq!(c.trial(), None);
+            c.done(9.0);
         }
         // the state changed: the next trials find the branching loop faster and switch
         for _ in 0..2 * TRIALS {
-            let (two_pass, trial) = c.next();
-            assert!(trial);
-            c.done(two_pass, trial, if two_pass { 2.0 } else { 1.0 });
+            let two_pass = c.next();
+            assert_eq!(c.trial(), Some(two_pass));
+            c.done(if two_pass { 2.0 } else { 1.0 });
         }
-        assert_eq!(c.next(), (false, false));
+        assert!(!c.next());
+        assert_eq!(c.trial(), None);
     }
 
     #[test]
