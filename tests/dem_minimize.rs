@@ -557,3 +557,110 @@ fn a_run_goes_on_from_its_lean_checkpoint() {
     let rows = std::fs::read_to_string(part.join("thermo.csv")).unwrap();
     assert!(rows.lines().nth(1).unwrap().starts_with("0,"), "{rows}");
 }
+
+fn gunzip(path: &Path) -> Vec<u8> {
+    use std::io::Read;
+    let mut out = Vec::new();
+    flate2::read::GzDecoder::new(std::fs::File::open(path).unwrap())
+        .read_to_end(&mut out)
+        .unwrap();
+    out
+}
+
+/// A minimisation checkpointed by the powerjam before the skin adapted (checkpoint format 2:
+/// `tests/data/minimize_format2`, a 300-disk jam stopped at 1,500 evaluations, gzipped) resumes
+/// with the fixed skin it ran with, and ends bit for bit in the `final.data` that powerjam's
+/// uninterrupted run wrote (14,534 evaluations): long jams in flight survive the new format.
+#[test]
+fn a_checkpoint_of_format_2_resumes_bit_for_bit() {
+    let fixture = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/minimize_format2");
+    let dir = tempfile::tempdir().unwrap();
+    let part = dir.path().join("part");
+    std::fs::create_dir(&part).unwrap();
+    std::fs::copy(fixture.join("checkpoint.bin"), part.join("checkpoint.bin")).unwrap();
+    let data = fixture.join("in.data.gz").display().to_string();
+    let p_s = part.display().to_string();
+    let (s, err) = json_of(&[
+        "jam",
+        &data,
+        "--protocol",
+        "minimize",
+        "--json",
+        "--resume",
+        "--max-evaluations",
+        "2000000",
+        "-o",
+        &p_s,
+    ]);
+    assert!(err.contains("at iteration 1387"), "{err}");
+    assert_eq!(s["halted"], true, "{s}");
+    assert_eq!(s["evaluations"], 14534, "{s}");
+    assert_eq!(s["minimize"]["skin_max"], 0.0, "{s}");
+    assert_eq!(
+        std::fs::read(part.join("final.data")).unwrap(),
+        gunzip(&fixture.join("final.data.gz"))
+    );
+}
+
+/// The skin grows while the lists live only an evaluation or two: in the compression of a
+/// dilute 3d packing with large spheres (strain steps capped at δ_max D_min / D_max, each of
+/// which spends the skin of the large spheres' pairs) the adaptive skin builds the list a
+/// quarter as often as the fixed one over the first 300 evaluations (31 against 114 builds
+/// when this was written), and `--skin-max` at the floor holds it fixed.
+#[test]
+fn the_skin_grows_while_the_lists_expire_at_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("in.data").display().to_string();
+    let out = powerjam(&[
+        "generate", "--dim", "3", "--beta", "2.5", "--lambda", "16", "--n-big", "4", "--phi0",
+        "0.3", "--seed", "3", "-o", &data,
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let run = |skin_max: &str| {
+        let o = dir
+            .path()
+            .join(format!("max{skin_max}"))
+            .display()
+            .to_string();
+        let (s, _) = json_of(&[
+            "jam",
+            &data,
+            "--protocol",
+            "minimize",
+            "--json",
+            "--max-evaluations",
+            "300",
+            "--skin-max",
+            skin_max,
+            "-o",
+            &o,
+        ]);
+        assert_eq!(s["evaluations"], 300, "{s}");
+        s["neighbor_builds"].as_u64().unwrap()
+    };
+    let fixed = run("0.3");
+    let adaptive = run("3");
+    assert!(
+        fixed > 80,
+        "the fixed skin expires in about every third evaluation: {fixed}"
+    );
+    assert!(
+        2 * adaptive < fixed,
+        "adaptive {adaptive} builds against fixed {fixed}"
+    );
+    let out = powerjam(&[
+        "jam",
+        &data,
+        "--protocol",
+        "minimize",
+        "--skin-max=-1",
+        "-o",
+        &dir.path().join("bad").display().to_string(),
+    ]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--skin-max -1 must be"));
+}

@@ -38,6 +38,11 @@ pub struct MinimizeArgs {
     /// Largest strain step of the cell per iteration (minimize; at most 0.1).
     #[arg(long, default_value_t = 0.05)]
     pub max_strain: f64,
+    /// Largest Verlet skin (minimize): the skin grows from --skin toward this while the
+    /// neighbor lists live only a few evaluations, and shrinks back while they live long; at or
+    /// below --skin it stays fixed.
+    #[arg(long, default_value_t = crate::dem::minimize::SKIN_MAX)]
+    pub skin_max: f64,
 }
 
 /// Arguments of `powerjam jam`.
@@ -118,6 +123,7 @@ impl Args {
         p.max_displacement = self.minimize.max_displacement;
         p.max_strain = self.minimize.max_strain;
         p.skin = self.protocol.skin;
+        p.skin_max = self.minimize.skin_max;
         p.overlap_fraction = self.overlap_fraction;
         p.thermo_every = self.protocol.thermo_every.min(100);
         p.cell_free = self.barostat != Some(BarostatKind::None);

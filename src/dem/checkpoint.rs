@@ -21,13 +21,17 @@ use serde::de::DeserializeOwned;
 use serde::Serialize;
 
 use crate::dem::engine::{Engine, EngineState};
-use crate::dem::minimize::{MinimizeState, Minimizer};
+use crate::dem::minimize::{MinimizeState, MinimizeStateV2, Minimizer};
 use crate::error::{Error, Result};
 use crate::output::write_atomic;
 
 const MAGIC: &[u8; 13] = b"POWERJAM-CKPT";
-/// Format 1 was the engine's hand-written layout and the minimiser's unversioned one.
-const VERSION: u32 = 2;
+/// Format 1 was the engine's hand-written layout and the minimiser's unversioned one; format 3
+/// added the minimiser's adaptive skin (its format-2 states are still read, and resume with
+/// the fixed skin they ran with; engine states are the same in both).
+const VERSION: u32 = 3;
+/// The oldest format still read.
+const OLDEST: u32 = 2;
 /// The magics of format 1, recognised only to say that such a file is too old.
 const OLD_MAGICS: [&[u8; 17]; 2] = [b"POWERJAM-DEM-CKPT", b"POWERJAM-MIN-CKPT"];
 const HEADER: usize = MAGIC.len() + 1 + 4 + 4;
@@ -75,6 +79,7 @@ impl Kind {
 pub struct Header {
     pub kind: Kind,
     pub dim: usize,
+    pub version: u32,
 }
 
 fn u32_at(b: &[u8], at: usize) -> u32 {
@@ -98,13 +103,13 @@ fn parse_header(path: &Path, b: &[u8]) -> Result<Header> {
         return Err(Error::parse(path, 0, "not a powerjam checkpoint"));
     }
     let version = u32_at(b, MAGIC.len() + 1);
-    if version != VERSION {
+    if !(OLDEST..=VERSION).contains(&version) {
         return Err(Error::parse(
             path,
             0,
             format!(
-                "checkpoint format {version}, but this powerjam reads format {VERSION}: start \
-                 again without --resume (or use the powerjam that wrote it)"
+                "checkpoint format {version}, but this powerjam reads formats {OLDEST} to \
+                 {VERSION}: start again without --resume (or use the powerjam that wrote it)"
             ),
         ));
     }
@@ -118,6 +123,7 @@ fn parse_header(path: &Path, b: &[u8]) -> Result<Header> {
     Ok(Header {
         kind,
         dim: u32_at(b, MAGIC.len() + 5) as usize,
+        version,
     })
 }
 
@@ -195,8 +201,9 @@ fn write<T: Serialize>(
 }
 
 /// Reads a checkpoint of `kind` (and of dimension `dim` when `Some`): its dimension, state and
-/// the caller's metadata.
-fn read<T: DeserializeOwned>(
+/// the caller's metadata. A file of an older format still read is decoded in that format's
+/// layout `Old` and converted.
+fn read<T: DeserializeOwned, Old: DeserializeOwned + Into<T>>(
     path: &Path,
     kind: Kind,
     dim: Option<usize>,
@@ -233,8 +240,14 @@ fn read<T: DeserializeOwned>(
             format!("the checkpoint is {}d, expected {d}d", head.dim),
         ));
     }
-    let ((state, meta), rest): ((T, String), _) = postcard::take_from_bytes(&body[HEADER..])
-        .map_err(|e| Error::parse(path, 0, format!("cannot decode the checkpoint: {e}")))?;
+    let undecodable = |e| Error::parse(path, 0, format!("cannot decode the checkpoint: {e}"));
+    let ((state, meta), rest): ((T, String), _) = if head.version == VERSION {
+        postcard::take_from_bytes(&body[HEADER..]).map_err(undecodable)?
+    } else {
+        let ((old, meta), rest): ((Old, String), _) =
+            postcard::take_from_bytes(&body[HEADER..]).map_err(undecodable)?;
+        ((old.into(), meta), rest)
+    };
     if !rest.is_empty() {
         return Err(Error::parse(path, 0, "checkpoint has trailing data"));
     }
@@ -264,7 +277,7 @@ pub fn load<const D: usize>(
     path: &Path,
     threads: Option<usize>,
 ) -> Result<(Engine<D>, serde_json::Value)> {
-    let (_, state, meta): (_, EngineState<D>, _) = read(path, Kind::Engine, Some(D))?;
+    let (_, state, meta) = read::<EngineState<D>, EngineState<D>>(path, Kind::Engine, Some(D))?;
     let engine = Engine::from_state(state, threads).map_err(|e| match e {
         Error::Param(m) => Error::parse(path, 0, m),
         other => other,
@@ -300,7 +313,7 @@ pub fn is_minimizer(path: &Path) -> bool {
 
 /// The dimension and state of a minimiser checkpoint, with the caller's JSON.
 pub fn load_minimizer(path: &Path) -> Result<(usize, MinimizeState, serde_json::Value)> {
-    read(path, Kind::Minimizer, None)
+    read::<MinimizeState, MinimizeStateV2>(path, Kind::Minimizer, None)
 }
 
 #[cfg(test)]
@@ -331,10 +344,11 @@ mod tests {
                 header(&path).unwrap(),
                 Header {
                     kind: Kind::Engine,
-                    dim: 2
+                    dim: 2,
+                    version: VERSION
                 }
             );
-            let (dim, v, m): (_, Vec<f64>, _) = read(&path, Kind::Engine, Some(2)).unwrap();
+            let (dim, v, m) = read::<Vec<f64>, Vec<f64>>(&path, Kind::Engine, Some(2)).unwrap();
             assert_eq!(dim, 2);
             assert_eq!(m, meta);
             let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
@@ -359,7 +373,7 @@ mod tests {
         .unwrap();
         let good = std::fs::read(&path).unwrap();
         std::fs::write(&path, &good[..good.len() / 2]).unwrap();
-        let err = read::<Vec<f64>>(&path, Kind::Minimizer, None)
+        let err = read::<Vec<f64>, Vec<f64>>(&path, Kind::Minimizer, None)
             .expect_err("refused")
             .to_string();
         assert!(err.contains("damaged or cut short"), "{err}");
@@ -374,7 +388,7 @@ mod tests {
         let null = serde_json::Value::Null;
         write(&path, Kind::Minimizer, 3, &awkward(), &null, false).unwrap();
         let err = |k, d| {
-            read::<Vec<f64>>(&path, k, d)
+            read::<Vec<f64>, Vec<f64>>(&path, k, d)
                 .expect_err("refused")
                 .to_string()
         };
@@ -408,5 +422,43 @@ mod tests {
 
         std::fs::write(&path, b"ITEM: TIMESTEP\n0\n").unwrap();
         assert!(err(Kind::Engine, None).contains("not a powerjam checkpoint"));
+    }
+
+    /// The state after a format change, whose older layout is converted on reading.
+    #[derive(serde::Deserialize, Debug, PartialEq)]
+    struct Grown(Vec<f64>, bool);
+    impl From<Vec<f64>> for Grown {
+        fn from(v: Vec<f64>) -> Self {
+            Grown(v, false)
+        }
+    }
+
+    /// A file of the previous format is decoded in its own layout and converted; one older than
+    /// the oldest format read is refused by its number.
+    #[test]
+    fn the_previous_format_is_read_through_its_own_layout() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("c.bin");
+        let meta = serde_json::json!({"k": 1});
+        write(&path, Kind::Minimizer, 3, &vec![1.5, -2.0], &meta, false).unwrap();
+        let with_version = |v: u32| {
+            let mut b = std::fs::read(&path).unwrap();
+            b.truncate(b.len() - CRC);
+            b[MAGIC.len() + 1..MAGIC.len() + 5].copy_from_slice(&v.to_le_bytes());
+            let crc = crc32fast::hash(&b);
+            b.extend_from_slice(&crc.to_le_bytes());
+            b
+        };
+        let old = dir.path().join("old.bin");
+        std::fs::write(&old, with_version(OLDEST)).unwrap();
+        assert_eq!(header(&old).unwrap().version, OLDEST);
+        let (dim, g, m) = read::<Grown, Vec<f64>>(&old, Kind::Minimizer, None).unwrap();
+        assert_eq!((dim, m), (3, meta));
+        assert_eq!(g, Grown(vec![1.5, -2.0], false));
+        std::fs::write(&old, with_version(OLDEST - 1)).unwrap();
+        let err = read::<Grown, Vec<f64>>(&old, Kind::Minimizer, None)
+            .expect_err("refused")
+            .to_string();
+        assert!(err.contains(&format!("format {}", OLDEST - 1)), "{err}");
     }
 }

@@ -9,8 +9,8 @@ use serde::{Deserialize, Serialize};
 
 use super::lbfgs::{dot, step_from, Diagonal};
 use super::{
-    Lbfgs, MinimizeObserver, MinimizeParams, MinimizeRow, MinimizeState, MinimizeSummary, ARMIJO,
-    MAX_STALLS, MAX_TRIALS, PRECONDITION_EVERY, RESTART_STRAIN,
+    Lbfgs, MinimizeObserver, MinimizeParams, MinimizeRow, MinimizeState, MinimizeSummary,
+    SkinControl, ARMIJO, MAX_STALLS, MAX_TRIALS, PRECONDITION_EVERY, RESTART_STRAIN,
 };
 use crate::cell::{Cell, Matrix, Vector};
 use crate::dem::domain::Domain;
@@ -155,6 +155,8 @@ impl<const D: usize> Minimizer<D> {
             thermo: Vec::new(),
             held: Vec::new(),
             held_a: Vec::new(),
+            skin: params.skin,
+            built_at: 0,
         };
         let mut m = Self::from_state(st, threads)?;
         m.restart()?;
@@ -228,12 +230,12 @@ impl<const D: usize> Minimizer<D> {
             pool.install(|| m.evaluate(&z, true))?;
         } else {
             // the list as it was built, then the evaluation the saved state ended with
-            let evaluations = m.st.evaluations;
-            let builds = m.st.builds;
+            let (evaluations, builds, built_at) = (m.st.evaluations, m.st.builds, m.st.built_at);
             pool.install(|| m.build_list(held, held_a))?;
             pool.install(|| m.evaluate(&z, false))?;
             m.st.evaluations = evaluations;
             m.st.builds = builds;
+            m.st.built_at = built_at;
         }
         Ok(m)
     }
@@ -255,14 +257,24 @@ impl<const D: usize> Minimizer<D> {
         self.st.without_history()
     }
 
-    /// Builds the neighbor list for particles at `held` in the cell of strain `a`.
+    /// The rule of the list's skin from the parameters.
+    fn skin_control(&self) -> SkinControl {
+        SkinControl::new(self.st.params.skin, self.st.params.skin_max)
+    }
+
+    /// Builds the neighbor list for particles at `held` in the cell of strain `a`, with the
+    /// current skin held to what the cell allows.
     fn build_list(&mut self, held: Vec<Vector<D>>, a: Matrix<D>) -> Result<()> {
         let cell = self.domain(&a).to_cell()?;
         self.held_a_inv = a
             .try_inverse()
             .ok_or_else(|| Error::Geometry("singular cell strain".into()))?;
+        self.st.skin = self
+            .skin_control()
+            .fit(self.st.skin, self.dmax, cell.min_image_radius());
+        self.st.built_at = self.st.evaluations;
         let settings = NeighborSettings {
-            skin: self.st.params.skin,
+            skin: self.st.skin,
             collection_ratio: 2.0,
         };
         self.list =
@@ -402,11 +414,24 @@ impl<const D: usize> Minimizer<D> {
             }
         };
         let h = domain.h();
-        let rebuild = !check || {
+        let expired = !check || {
             let allowed = self.list.allowed_displacement(&h);
             allowed == 0.0 || !(worst <= allowed * allowed)
         };
-        if rebuild {
+        // the skin follows the lifetime of the list (forced builds keep it)
+        let lifetime = self.st.evaluations - self.st.built_at;
+        let control = self.skin_control();
+        let shrunk = if expired {
+            None
+        } else {
+            control.shrink(self.st.skin, lifetime)
+        };
+        if let Some(s) = shrunk {
+            self.st.skin = s;
+        } else if expired && check {
+            self.st.skin = control.after_expiry(self.st.skin, lifetime);
+        }
+        if expired || shrunk.is_some() {
             let t = Instant::now();
             let held = self.p.iter().map(|q| q.x).collect();
             self.build_list(held, a)?;

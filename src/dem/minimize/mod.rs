@@ -28,6 +28,10 @@
 //! when the strain since the last restart exceeds [`RESTART_STRAIN`] or the contact count
 //! has changed by more than a tenth.
 //!
+//! **Neighbor list.** A Verlet list whose skin follows the lifetime of the lists
+//! ([`SkinControl`]): larger while the compression or the rattlers expire it at once, back at
+//! `--skin` once the packing holds still.
+//!
 //! **Halt.** Every stress component within `tol_p · p_a` of its target and
 //! `max_i |F_i| / (p_a D_i^(d−1)) < tol_f` over all particles (rattlers included: they must have
 //! left their contacts or balanced them).
@@ -48,9 +52,11 @@ use crate::packing::Packing;
 
 mod lbfgs;
 mod minimizer;
+mod skin;
 
 pub use lbfgs::Lbfgs;
 pub use minimizer::{MinimizeTiming, Minimizer};
+pub use skin::SkinControl;
 
 /// Strain since the last restart beyond which the reference cell is renewed.
 pub const RESTART_STRAIN: f64 = 0.02;
@@ -58,6 +64,11 @@ pub const RESTART_STRAIN: f64 = 0.02;
 pub const MAX_DISPLACEMENT_LIMIT: f64 = 1.0;
 /// Largest accepted strain step per iteration.
 pub const MAX_STRAIN_LIMIT: f64 = 0.1;
+/// Default ceiling of the adaptive skin (`--skin-max`), in the units of the positions: three
+/// smallest diameters of `generate`'s packings (σ = 1). 3d β = 2.5, λ = 200 ran at 12.0, 11.3,
+/// 8.7, 7.7 and 7.1 ms per evaluation with fixed skins of 0.3, 1, 2, 3 and 4, its force
+/// evaluation growing from 0.7 to 1.4 ms at 4; [`SkinControl`] holds a dense packing near the floor.
+pub const SKIN_MAX: f64 = 3.0;
 /// Iterations between renewals of the preconditioner (contacts form and open as the packing
 /// rearranges; a stale preconditioner lets the large particles set the step again).
 pub const PRECONDITION_EVERY: u64 = 50;
@@ -85,8 +96,13 @@ pub struct MinimizeParams {
     pub max_displacement: f64,
     /// Largest strain step per iteration.
     pub max_strain: f64,
-    /// Verlet skin of the neighbor list.
+    /// Verlet skin of the neighbor list: the smallest the minimiser uses (see [`SkinControl`]).
     pub skin: f64,
+    /// Largest skin the minimiser may grow to when its lists live only a few evaluations; at or
+    /// below `skin` the skin stays fixed (and 0, the value of summaries written before the
+    /// skin adapted, holds it fixed too).
+    #[serde(default)]
+    pub skin_max: f64,
     /// Normal spring stiffness `k_n`.
     pub kn: f64,
     /// Thermo row, progress report and checkpoint opportunity every this many iterations.
@@ -111,6 +127,7 @@ impl MinimizeParams {
             max_displacement: 0.5,
             max_strain: 0.05,
             skin: 0.5,
+            skin_max: SKIN_MAX,
             kn: 1.0,
             thermo_every: 100,
             overlap_fraction: 0.5,
@@ -140,6 +157,12 @@ impl MinimizeParams {
             return Err(Error::Param(format!(
                 "--skin {} must be > 0 (the minimiser moves particles between list builds)",
                 self.skin
+            )));
+        }
+        if !(self.skin_max.is_finite() && self.skin_max >= 0.0) {
+            return Err(Error::Param(format!(
+                "--skin-max {} must be finite and ≥ 0 (at or below --skin the skin stays fixed)",
+                self.skin_max
             )));
         }
         if self.max_displacement > MAX_DISPLACEMENT_LIMIT {
@@ -297,6 +320,107 @@ pub struct MinimizeState {
     /// pair order included, so a resumed run continues bit for bit).
     held: Vec<f64>,
     held_a: Vec<f64>,
+    /// The skin of the current list and the evaluation count when it was built
+    /// ([`SkinControl`]).
+    skin: f64,
+    built_at: u64,
+}
+
+/// The parameters as checkpoint format 2 stored them (before the skin adapted).
+#[derive(Deserialize)]
+struct MinimizeParamsV2 {
+    pressure: f64,
+    tol_p: f64,
+    tol_f: f64,
+    max_evaluations: u64,
+    memory: usize,
+    max_displacement: f64,
+    max_strain: f64,
+    skin: f64,
+    kn: f64,
+    thermo_every: u64,
+    overlap_fraction: f64,
+    cell_free: bool,
+}
+
+/// A minimiser's state as checkpoint format 2 stored it, read so that runs checkpointed before
+/// the skin adapted resume: they go on with their fixed skin, bit for bit.
+#[derive(Deserialize)]
+pub struct MinimizeStateV2 {
+    params: MinimizeParamsV2,
+    dim: usize,
+    order: Vec<u32>,
+    ids: Vec<u64>,
+    types: Vec<u32>,
+    diam: Vec<f64>,
+    dens: Vec<f64>,
+    image: Vec<i32>,
+    lo: Vec<f64>,
+    h_ref: Vec<f64>,
+    z: Vec<f64>,
+    precond: Vec<f64>,
+    lbfgs: Lbfgs,
+    contacts_at_restart: usize,
+    iterations: u64,
+    evaluations: u64,
+    restarts: u64,
+    builds: u64,
+    stalls: usize,
+    capped: u64,
+    backtracks: u64,
+    halted: bool,
+    thermo: Vec<MinimizeRow>,
+    held: Vec<f64>,
+    held_a: Vec<f64>,
+}
+
+impl From<MinimizeStateV2> for MinimizeState {
+    fn from(v: MinimizeStateV2) -> Self {
+        let p = v.params;
+        MinimizeState {
+            params: MinimizeParams {
+                pressure: p.pressure,
+                tol_p: p.tol_p,
+                tol_f: p.tol_f,
+                max_evaluations: p.max_evaluations,
+                memory: p.memory,
+                max_displacement: p.max_displacement,
+                max_strain: p.max_strain,
+                skin: p.skin,
+                skin_max: 0.0,
+                kn: p.kn,
+                thermo_every: p.thermo_every,
+                overlap_fraction: p.overlap_fraction,
+                cell_free: p.cell_free,
+            },
+            dim: v.dim,
+            order: v.order,
+            ids: v.ids,
+            types: v.types,
+            diam: v.diam,
+            dens: v.dens,
+            image: v.image,
+            lo: v.lo,
+            h_ref: v.h_ref,
+            z: v.z,
+            precond: v.precond,
+            lbfgs: v.lbfgs,
+            contacts_at_restart: v.contacts_at_restart,
+            iterations: v.iterations,
+            evaluations: v.evaluations,
+            restarts: v.restarts,
+            builds: v.builds,
+            stalls: v.stalls,
+            capped: v.capped,
+            backtracks: v.backtracks,
+            halted: v.halted,
+            thermo: v.thermo,
+            held: v.held,
+            held_a: v.held_a,
+            skin: p.skin,
+            built_at: v.evaluations,
+        }
+    }
 }
 
 impl MinimizeState {
@@ -333,6 +457,8 @@ impl MinimizeState {
             thermo: self.thermo.clone(),
             held: Vec::new(),
             held_a: Vec::new(),
+            skin: self.skin,
+            built_at: self.built_at,
         }
     }
 
