@@ -116,6 +116,22 @@ fn quick_reproduction_writes_the_paper_columns_and_resumes() {
         rows2[3]
     );
 
+    // --tables-only runs nothing: a system whose results are gone is listed as pending, and
+    // the figures are drawn from the others
+    std::fs::remove_dir_all(&last).unwrap();
+    std::fs::remove_file(out.join("df_beta_3d.png")).unwrap();
+    let tables = powerjam(&["reproduce", "--quick", "--tables-only", "--out", &o]);
+    let err = String::from_utf8_lossy(&tables.stderr);
+    assert!(tables.status.success(), "{err}");
+    assert_eq!(err.matches("not finished (--tables-only runs nothing)").count(), 1, "{err}");
+    assert!(!last.exists(), "nothing ran");
+    assert!(out.join("df_beta_3d.png").is_file());
+    let (_, rows3) = table(&out.join("table1.csv"));
+    assert_eq!(rows3[3][10], "pending", "{:?}", rows3[3]);
+    for (a, b) in rows.iter().zip(&rows3).take(3) {
+        assert_eq!(a[..11], b[..11]);
+    }
+
     // a mode must be chosen
     let none = powerjam(&["reproduce", "--out", &o]);
     assert!(!none.status.success());

@@ -72,6 +72,11 @@ pub struct Args {
     /// Threads of the minimiser (S(q) uses every core).
     #[arg(long, default_value_t = 2)]
     pub threads: usize,
+    /// Run nothing: rewrite table1.csv, systems.csv and the figures from the systems that have
+    /// finished, the others listed as pending (while a long jam runs elsewhere, or to see one
+    /// finished system in the figures before the next one in the plan has run).
+    #[arg(long)]
+    pub tables_only: bool,
     /// Output folder.
     #[arg(
         short,
@@ -508,34 +513,30 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             s.n
         );
         let done = dir.join("system.json");
-        let r = if let Some(r) = finished(&args.output, s)? {
+        let (r, ran) = if let Some(r) = finished(&args.output, s)? {
             eprintln!("{tag}: done earlier ({})", done.display());
-            r
+            (r, false)
+        } else if args.tables_only {
+            eprintln!("{tag}: not finished (--tables-only runs nothing)");
+            entries.push(Entry::Pending(s.clone()));
+            write_tables(&args.output, &entries, &plan[k + 1..], limit)?;
+            continue;
         } else {
             let r = run_system(s, &dir, args.threads, &tag)
                 .with_context(|| format!("system {}", s.name()))?;
             crate::output::write_json(&done, &r)?;
-            r
+            (r, true)
         };
         entries.push(Entry::Done(Box::new(r)));
         // the tables are rewritten after every system, so a stopped run leaves the rows it
-        // finished and lists the others as pending
+        // finished and lists the others as pending; the figures after every system this run
+        // computed, so that they show it while the next (hours, at the paper's N) is in flight
         write_tables(&args.output, &entries, &plan[k + 1..], limit)?;
+        if ran {
+            figures(&args.output, &done_results(&entries))?;
+        }
     }
-    let results: Vec<SystemResult> = entries
-        .into_iter()
-        .filter_map(|e| match e {
-            Entry::Done(r) => Some(*r),
-            Entry::OutOfReach { .. } | Entry::Pending(_) => None,
-        })
-        .collect();
-    // the same system twice (two reduced rows) is one curve in the figures
-    let mut seen = std::collections::HashSet::new();
-    let results: Vec<SystemResult> = results
-        .into_iter()
-        .filter(|r| seen.insert(r.system.name()))
-        .collect();
-    figures(&args.output, &results)?;
+    figures(&args.output, &done_results(&entries))?;
     eprintln!("table in {}", args.output.join("table1.csv").display());
     print!(
         "{}",
@@ -670,6 +671,20 @@ fn run_system(s: &System, dir: &Path, threads: usize, tag: &str) -> anyhow::Resu
         fit_nr,
         fit_auto,
     })
+}
+
+/// The finished systems, each once (the same system in two reduced rows is one curve in the
+/// figures).
+fn done_results(entries: &[Entry]) -> Vec<SystemResult> {
+    let mut seen = std::collections::HashSet::new();
+    entries
+        .iter()
+        .filter_map(|e| match e {
+            Entry::Done(r) => Some((**r).clone()),
+            Entry::OutOfReach { .. } | Entry::Pending(_) => None,
+        })
+        .filter(|r| seen.insert(r.system.name()))
+        .collect()
 }
 
 /// A row of Table 1 as this run leaves it.
