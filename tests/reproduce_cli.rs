@@ -123,7 +123,12 @@ fn quick_reproduction_writes_the_paper_columns_and_resumes() {
     let tables = powerjam(&["reproduce", "--quick", "--tables-only", "--out", &o]);
     let err = String::from_utf8_lossy(&tables.stderr);
     assert!(tables.status.success(), "{err}");
-    assert_eq!(err.matches("not finished (--tables-only runs nothing)").count(), 1, "{err}");
+    assert_eq!(
+        err.matches("not finished (--tables-only runs nothing)")
+            .count(),
+        1,
+        "{err}"
+    );
     assert!(!last.exists(), "nothing ran");
     assert!(out.join("df_beta_3d.png").is_file());
     let (_, rows3) = table(&out.join("table1.csv"));
