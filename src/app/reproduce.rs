@@ -481,6 +481,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     std::fs::create_dir_all(&args.output)
         .with_context(|| format!("cannot create {}", args.output.display()))?;
     let mut entries = Vec::new();
+    // how many finished systems the figures on disk show (none drawn by this run yet)
+    let mut drawn: Option<usize> = None;
     for (k, s) in plan.iter().enumerate() {
         let s = match s {
             Ok(s) => s,
@@ -533,10 +535,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         // computed, so that they show it while the next (hours, at the paper's N) is in flight
         write_tables(&args.output, &entries, &plan[k + 1..], limit)?;
         if ran {
-            figures(&args.output, &done_results(&entries))?;
+            let done = done_results(&entries);
+            figures(&args.output, &done)?;
+            drawn = Some(done.len());
         }
     }
-    figures(&args.output, &done_results(&entries))?;
+    let done = done_results(&entries);
+    if drawn != Some(done.len()) {
+        figures(&args.output, &done)?;
+    }
     eprintln!("table in {}", args.output.join("table1.csv").display());
     print!(
         "{}",
