@@ -522,6 +522,41 @@ fn a_run_stopped_at_its_budget_goes_on_with_a_larger_one() {
     );
 }
 
+/// `--free-particles` given with `--resume` replaces the checkpoint's choice, and the run's
+/// checkpoints keep the new one: a later resume without the flag goes on with it, to a state
+/// in force balance (the halt), and the summary says which choice ran.
+#[test]
+fn a_resumed_run_keeps_the_free_particle_choice_it_was_given() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = generate(dir.path(), "2", "300", "0.3");
+    let part = dir.path().join("part");
+    let p_s = part.display().to_string();
+    let base = ["jam", &data, "--protocol", "minimize", "--json", "-o", &p_s];
+    let (s, _) = json_of(&[&base[..], &["--max-evaluations", "2000"]].concat());
+    assert_eq!(s["halted"], false, "{s}");
+    assert_eq!(s["minimize"]["free_particles"], "move", "{s}");
+    let (s, err) = json_of(
+        &[
+            &base[..],
+            &[
+                "--resume",
+                "--free-particles",
+                "hold",
+                "--max-evaluations",
+                "4000",
+            ],
+        ]
+        .concat(),
+    );
+    assert!(err.contains("free particles: Hold from here on"), "{err}");
+    assert_eq!(s["minimize"]["free_particles"], "hold", "{s}");
+    let (s, err) = json_of(&[&base[..], &["--resume", "--max-evaluations", "2000000"]].concat());
+    assert!(!err.contains("from here on"), "{err}");
+    assert_eq!(s["minimize"]["free_particles"], "hold", "{s}");
+    assert_eq!(s["halted"], true, "{s}");
+    assert!(s["residual"].as_f64().unwrap() < 1e-3, "{s}");
+}
+
 /// A minimisation whose whole checkpoint is lost (a run kept across machines with only its
 /// lean checkpoint) goes on from the lean one: at the iteration and evaluation count it
 /// reached, not from the start, and to a halted state that the outside judge accepts.
@@ -567,18 +602,25 @@ fn gunzip(path: &Path) -> Vec<u8> {
     out
 }
 
-/// A minimisation checkpointed by the powerjam before the skin adapted (checkpoint format 2:
-/// `tests/data/minimize_format2`, a 300-disk jam stopped at 1,500 evaluations, gzipped) resumes
-/// with the fixed skin it ran with, and ends bit for bit in the `final.data` that powerjam's
-/// uninterrupted run wrote (14,534 evaluations): long jams in flight survive the new format.
-#[test]
-fn a_checkpoint_of_format_2_resumes_bit_for_bit() {
-    let fixture = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/minimize_format2");
+/// Resumes the fixture checkpoint in `tests/data/<fixture>` (a 300-disk jam stopped at 1,500
+/// evaluations by an earlier powerjam) to the halt, and compares the `final.data` with the one
+/// that powerjam's uninterrupted run wrote: long jams in flight survive a new format.
+fn resumes_to_the_uninterrupted_end(
+    fixture: &str,
+    iteration: u64,
+    evaluations: u64,
+) -> serde_json::Value {
+    let data = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data/minimize_format2/in.data.gz")
+        .display()
+        .to_string();
+    let fixture = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data")
+        .join(fixture);
     let dir = tempfile::tempdir().unwrap();
     let part = dir.path().join("part");
     std::fs::create_dir(&part).unwrap();
     std::fs::copy(fixture.join("checkpoint.bin"), part.join("checkpoint.bin")).unwrap();
-    let data = fixture.join("in.data.gz").display().to_string();
     let p_s = part.display().to_string();
     let (s, err) = json_of(&[
         "jam",
@@ -592,14 +634,32 @@ fn a_checkpoint_of_format_2_resumes_bit_for_bit() {
         "-o",
         &p_s,
     ]);
-    assert!(err.contains("at iteration 1387"), "{err}");
+    assert!(err.contains(&format!("at iteration {iteration}")), "{err}");
     assert_eq!(s["halted"], true, "{s}");
-    assert_eq!(s["evaluations"], 14534, "{s}");
-    assert_eq!(s["minimize"]["skin_max"], 0.0, "{s}");
+    assert_eq!(s["evaluations"], evaluations, "{s}");
+    assert_eq!(s["minimize"]["free_particles"], "move", "{s}");
     assert_eq!(
         std::fs::read(part.join("final.data")).unwrap(),
         gunzip(&fixture.join("final.data.gz"))
     );
+    s
+}
+
+/// Checkpoint format 2 (before the skin adapted: `tests/data/minimize_format2`, whose
+/// `in.data.gz` is the input of both fixtures) resumes with the fixed skin it ran with and ends
+/// bit for bit where the uninterrupted run did (14,534 evaluations).
+#[test]
+fn a_checkpoint_of_format_2_resumes_bit_for_bit() {
+    let s = resumes_to_the_uninterrupted_end("minimize_format2", 1387, 14534);
+    assert_eq!(s["minimize"]["skin_max"], 0.0, "{s}");
+}
+
+/// Checkpoint format 3 (adaptive skin, free particles moved by the search direction:
+/// `tests/data/minimize_format3`) resumes moving them, bit for bit (12,105 evaluations).
+#[test]
+fn a_checkpoint_of_format_3_resumes_bit_for_bit() {
+    let s = resumes_to_the_uninterrupted_end("minimize_format3", 1396, 12105);
+    assert_eq!(s["minimize"]["skin_max"], 3.0, "{s}");
 }
 
 /// The skin grows while the lists live only an evaluation or two: in the compression of a

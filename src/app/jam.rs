@@ -12,7 +12,7 @@ use std::path::PathBuf;
 
 use crate::app::deck::ProtocolArgs;
 use crate::app::input::InputArgs;
-use crate::dem::minimize::MinimizeParams;
+use crate::dem::minimize::{FreeParticles, MinimizeParams};
 use crate::dem::{BarostatKind, EngineOptions};
 use crate::jam::{JamRun, Protocols};
 use crate::lammps::deck::NeighborStyle;
@@ -43,6 +43,11 @@ pub struct MinimizeArgs {
     /// below --skin it stays fixed.
     #[arg(long, default_value_t = crate::dem::minimize::SKIN_MAX)]
     pub skin_max: f64,
+    /// What the search direction does with particles that touch nothing, or too little
+    /// (minimize; default move; hold or release for packings of mostly rattlers). With --resume
+    /// it replaces the checkpoint's choice, which the resumed run then keeps.
+    #[arg(long, value_enum)]
+    pub free_particles: Option<FreeParticles>,
 }
 
 /// Arguments of `powerjam jam`.
@@ -124,6 +129,9 @@ impl Args {
         p.max_strain = self.minimize.max_strain;
         p.skin = self.protocol.skin;
         p.skin_max = self.minimize.skin_max;
+        if let Some(f) = self.minimize.free_particles {
+            p.free_particles = f;
+        }
         p.overlap_fraction = self.overlap_fraction;
         p.thermo_every = self.protocol.thermo_every.min(100);
         p.cell_free = self.barostat != Some(BarostatKind::None);
@@ -157,6 +165,7 @@ impl Args {
             resume: self.resume,
             resume_max_steps: self.protocol.max_steps,
             resume_max_evaluations: self.minimize.max_evaluations,
+            resume_free_particles: self.minimize.free_particles,
             neighbor: self.neighbor,
             ranks: self.ranks,
         }

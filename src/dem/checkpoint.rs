@@ -21,15 +21,16 @@ use serde::de::DeserializeOwned;
 use serde::Serialize;
 
 use crate::dem::engine::{Engine, EngineState};
-use crate::dem::minimize::{MinimizeState, MinimizeStateV2, Minimizer};
+use crate::dem::minimize::{MinimizeState, MinimizeStateV2, MinimizeStateV3, Minimizer};
 use crate::error::{Error, Result};
 use crate::output::write_atomic;
 
 const MAGIC: &[u8; 13] = b"POWERJAM-CKPT";
 /// Format 1 was the engine's hand-written layout and the minimiser's unversioned one; format 3
-/// added the minimiser's adaptive skin (its format-2 states are still read, and resume with
-/// the fixed skin they ran with; engine states are the same in both).
-const VERSION: u32 = 3;
+/// added the minimiser's adaptive skin, format 4 its choice for particles without contacts
+/// (states of formats 2 and 3 are still read, and resume as they ran: fixed skin in 2, free
+/// particles moved in both; engine states are the same in all three).
+const VERSION: u32 = 4;
 /// The oldest format still read.
 const OLDEST: u32 = 2;
 /// The magics of format 1, recognised only to say that such a file is too old.
@@ -200,10 +201,39 @@ fn write<T: Serialize>(
     }
 }
 
+/// A state kept in checkpoints, with the layouts of the older formats still read.
+trait Stored: DeserializeOwned {
+    /// Decodes `(state, metadata)` from `b`, written in format `version` ([`OLDEST`] to
+    /// [`VERSION`]), returning the bytes after it.
+    fn take(version: u32, b: &[u8]) -> postcard::Result<((Self, String), &[u8])>;
+}
+
+/// Decodes `(Old, metadata)` and converts the state.
+fn take_as<Old: DeserializeOwned + Into<T>, T>(b: &[u8]) -> postcard::Result<((T, String), &[u8])> {
+    let ((old, meta), rest): ((Old, String), _) = postcard::take_from_bytes(b)?;
+    Ok(((old.into(), meta), rest))
+}
+
+impl<const D: usize> Stored for EngineState<D> {
+    fn take(_: u32, b: &[u8]) -> postcard::Result<((Self, String), &[u8])> {
+        postcard::take_from_bytes(b)
+    }
+}
+
+impl Stored for MinimizeState {
+    fn take(version: u32, b: &[u8]) -> postcard::Result<((Self, String), &[u8])> {
+        match version {
+            2 => take_as::<MinimizeStateV2, _>(b),
+            3 => take_as::<MinimizeStateV3, _>(b),
+            _ => postcard::take_from_bytes(b),
+        }
+    }
+}
+
 /// Reads a checkpoint of `kind` (and of dimension `dim` when `Some`): its dimension, state and
 /// the caller's metadata. A file of an older format still read is decoded in that format's
-/// layout `Old` and converted.
-fn read<T: DeserializeOwned, Old: DeserializeOwned + Into<T>>(
+/// layout and converted.
+fn read<T: Stored>(
     path: &Path,
     kind: Kind,
     dim: Option<usize>,
@@ -241,13 +271,7 @@ fn read<T: DeserializeOwned, Old: DeserializeOwned + Into<T>>(
         ));
     }
     let undecodable = |e| Error::parse(path, 0, format!("cannot decode the checkpoint: {e}"));
-    let ((state, meta), rest): ((T, String), _) = if head.version == VERSION {
-        postcard::take_from_bytes(&body[HEADER..]).map_err(undecodable)?
-    } else {
-        let ((old, meta), rest): ((Old, String), _) =
-            postcard::take_from_bytes(&body[HEADER..]).map_err(undecodable)?;
-        ((old.into(), meta), rest)
-    };
+    let ((state, meta), rest) = T::take(head.version, &body[HEADER..]).map_err(undecodable)?;
     if !rest.is_empty() {
         return Err(Error::parse(path, 0, "checkpoint has trailing data"));
     }
@@ -277,7 +301,7 @@ pub fn load<const D: usize>(
     path: &Path,
     threads: Option<usize>,
 ) -> Result<(Engine<D>, serde_json::Value)> {
-    let (_, state, meta) = read::<EngineState<D>, EngineState<D>>(path, Kind::Engine, Some(D))?;
+    let (_, state, meta) = read::<EngineState<D>>(path, Kind::Engine, Some(D))?;
     let engine = Engine::from_state(state, threads).map_err(|e| match e {
         Error::Param(m) => Error::parse(path, 0, m),
         other => other,
@@ -313,7 +337,7 @@ pub fn is_minimizer(path: &Path) -> bool {
 
 /// The dimension and state of a minimiser checkpoint, with the caller's JSON.
 pub fn load_minimizer(path: &Path) -> Result<(usize, MinimizeState, serde_json::Value)> {
-    read::<MinimizeState, MinimizeStateV2>(path, Kind::Minimizer, None)
+    read::<MinimizeState>(path, Kind::Minimizer, None)
 }
 
 #[cfg(test)]
@@ -348,7 +372,7 @@ mod tests {
                     version: VERSION
                 }
             );
-            let (dim, v, m) = read::<Vec<f64>, Vec<f64>>(&path, Kind::Engine, Some(2)).unwrap();
+            let (dim, v, m) = read::<Vec<f64>>(&path, Kind::Engine, Some(2)).unwrap();
             assert_eq!(dim, 2);
             assert_eq!(m, meta);
             let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
@@ -373,7 +397,7 @@ mod tests {
         .unwrap();
         let good = std::fs::read(&path).unwrap();
         std::fs::write(&path, &good[..good.len() / 2]).unwrap();
-        let err = read::<Vec<f64>, Vec<f64>>(&path, Kind::Minimizer, None)
+        let err = read::<Vec<f64>>(&path, Kind::Minimizer, None)
             .expect_err("refused")
             .to_string();
         assert!(err.contains("damaged or cut short"), "{err}");
@@ -388,7 +412,7 @@ mod tests {
         let null = serde_json::Value::Null;
         write(&path, Kind::Minimizer, 3, &awkward(), &null, false).unwrap();
         let err = |k, d| {
-            read::<Vec<f64>, Vec<f64>>(&path, k, d)
+            read::<Vec<f64>>(&path, k, d)
                 .expect_err("refused")
                 .to_string()
         };
@@ -424,12 +448,28 @@ mod tests {
         assert!(err(Kind::Engine, None).contains("not a powerjam checkpoint"));
     }
 
+    /// The tests' stand-in state, the same in every format.
+    impl Stored for Vec<f64> {
+        fn take(_: u32, b: &[u8]) -> postcard::Result<((Self, String), &[u8])> {
+            postcard::take_from_bytes(b)
+        }
+    }
+
     /// The state after a format change, whose older layout is converted on reading.
     #[derive(serde::Deserialize, Debug, PartialEq)]
     struct Grown(Vec<f64>, bool);
     impl From<Vec<f64>> for Grown {
         fn from(v: Vec<f64>) -> Self {
             Grown(v, false)
+        }
+    }
+    impl Stored for Grown {
+        fn take(version: u32, b: &[u8]) -> postcard::Result<((Self, String), &[u8])> {
+            if version < VERSION {
+                take_as::<Vec<f64>, _>(b)
+            } else {
+                postcard::take_from_bytes(b)
+            }
         }
     }
 
@@ -452,11 +492,11 @@ mod tests {
         let old = dir.path().join("old.bin");
         std::fs::write(&old, with_version(OLDEST)).unwrap();
         assert_eq!(header(&old).unwrap().version, OLDEST);
-        let (dim, g, m) = read::<Grown, Vec<f64>>(&old, Kind::Minimizer, None).unwrap();
+        let (dim, g, m) = read::<Grown>(&old, Kind::Minimizer, None).unwrap();
         assert_eq!((dim, m), (3, meta));
         assert_eq!(g, Grown(vec![1.5, -2.0], false));
         std::fs::write(&old, with_version(OLDEST - 1)).unwrap();
-        let err = read::<Grown, Vec<f64>>(&old, Kind::Minimizer, None)
+        let err = read::<Grown>(&old, Kind::Minimizer, None)
             .expect_err("refused")
             .to_string();
         assert!(err.contains(&format!("format {}", OLDEST - 1)), "{err}");

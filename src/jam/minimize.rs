@@ -33,6 +33,15 @@ pub(super) fn run(job: &JamRun) -> Result<Summary> {
         if let Some(n) = job.resume_max_evaluations {
             state.params.max_evaluations = n;
         }
+        if let Some(f) = job.resume_free_particles {
+            if f != state.params.free_particles {
+                eprintln!(
+                    "  free particles: {:?} from here on (the checkpoint's run: {:?})",
+                    f, state.params.free_particles
+                );
+            }
+            state.params.free_particles = f;
+        }
         let from = state.iterations();
         eprintln!("resuming {} at iteration {from}", ckpt.display());
         if lean {

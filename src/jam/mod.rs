@@ -36,7 +36,7 @@ use std::path::PathBuf;
 
 use serde::{Deserialize, Serialize};
 
-use crate::dem::minimize::{MinimizeParams, MinimizeTiming};
+use crate::dem::minimize::{FreeParticles, MinimizeParams, MinimizeTiming};
 use crate::dem::{EngineOptions, Timing};
 use crate::error::{Error, Result};
 use crate::lammps::deck::NeighborStyle;
@@ -135,6 +135,9 @@ pub struct JamRun {
     pub resume_max_steps: Option<u64>,
     /// On resume, an evaluation budget that replaces the checkpoint's (the minimiser).
     pub resume_max_evaluations: Option<u64>,
+    /// On resume, the minimiser's treatment of particles without contacts, replacing the
+    /// checkpoint's (the checkpoints the resumed run writes keep the new choice).
+    pub resume_free_particles: Option<FreeParticles>,
     /// LAMMPS neighbor style (LAMMPS routes).
     pub neighbor: NeighborStyle,
     /// MPI ranks (LAMMPS routes).
@@ -160,6 +163,7 @@ impl JamRun {
             resume: false,
             resume_max_steps: None,
             resume_max_evaluations: None,
+            resume_free_particles: None,
             neighbor: NeighborStyle::Multi,
             ranks: 1,
         }

@@ -9,8 +9,9 @@ use serde::{Deserialize, Serialize};
 
 use super::lbfgs::{dot, step_from, Diagonal};
 use super::{
-    Lbfgs, MinimizeObserver, MinimizeParams, MinimizeRow, MinimizeState, MinimizeSummary,
-    SkinControl, ARMIJO, MAX_STALLS, MAX_TRIALS, PRECONDITION_EVERY, RESTART_STRAIN,
+    FreeParticles, Lbfgs, MinimizeObserver, MinimizeParams, MinimizeRow, MinimizeState,
+    MinimizeSummary, SkinControl, ARMIJO, MAX_STALLS, MAX_TRIALS, PRECONDITION_EVERY, RELEASE_STEP,
+    RESTART_STRAIN,
 };
 use crate::cell::{Cell, Matrix, Vector};
 use crate::dem::domain::Domain;
@@ -698,6 +699,38 @@ impl<const D: usize> Minimizer<D> {
         cap
     }
 
+    /// The direction's components for particles that touch nothing or too little
+    /// ([`FreeParticles`]): under `hold` a particle without a contact keeps its reference
+    /// position (its force is zero, so the slope `g·d` stays what it was); under `release` a
+    /// particle with 1 to d contacts also steps off them, by [`RELEASE_STEP`] times its force over
+    /// `k_n`, in place of the L-BFGS direction.
+    fn treat_free_particles(&self, d: &mut [f64]) {
+        let mode = self.st.params.free_particles;
+        if mode == FreeParticles::Move {
+            return;
+        }
+        let n = self.len();
+        if mode == FreeParticles::Release {
+            let (zc, _, _) = self.contact_stiffness();
+            let kn = self.law.kn;
+            for i in 0..n {
+                if zc[i] >= 1 && (zc[i] as usize) <= D {
+                    for c in 0..D {
+                        d[i * D + c] = -RELEASE_STEP * self.g[i * D + c] / kn;
+                    }
+                }
+            }
+        }
+        d[..n * D]
+            .par_chunks_mut(D)
+            .zip(self.g[..n * D].par_chunks(D))
+            .for_each(|(d, g)| {
+                if g.iter().all(|&x| x == 0.0) {
+                    d.iter_mut().for_each(|x| *x = 0.0);
+                }
+            });
+    }
+
     /// One iteration: direction, capped backtracking line search, history update. Returns
     /// false when the line search could not lower the enthalpy even from steepest descent.
     fn iterate(&mut self) -> Result<bool> {
@@ -706,12 +739,14 @@ impl<const D: usize> Minimizer<D> {
         self.st
             .lbfgs
             .direction(&self.g, &Diagonal(&self.st.precond), &mut d);
+        self.treat_free_particles(&mut d);
         let mut slope = dot(&self.g, &d);
         if !(slope < 0.0) {
             self.st.lbfgs.clear();
             self.st
                 .lbfgs
                 .direction(&self.g, &Diagonal(&self.st.precond), &mut d);
+            self.treat_free_particles(&mut d);
             slope = dot(&self.g, &d);
         }
         self.timing.lbfgs += t.elapsed().as_secs_f64();

@@ -28,6 +28,11 @@
 //! when the strain since the last restart exceeds [`RESTART_STRAIN`] or the contact count
 //! has changed by more than a tenth.
 //!
+//! **Free particles.** The L-BFGS direction moves particles without a contact along their
+//! remembered steps; in packings of mostly rattlers that keeps pressing them into their cages,
+//! and [`FreeParticles`] holds them instead (`hold`), or also steps rattlers off their last
+//! contacts (`release`).
+//!
 //! **Neighbor list.** A Verlet list whose skin follows the lifetime of the lists
 //! ([`SkinControl`]): larger while the compression or the rattlers expire it at once, back at
 //! `--skin` once the packing holds still.
@@ -72,6 +77,9 @@ pub const SKIN_MAX: f64 = 3.0;
 /// Iterations between renewals of the preconditioner (contacts form and open as the packing
 /// rearranges; a stale preconditioner lets the large particles set the step again).
 pub const PRECONDITION_EVERY: u64 = 50;
+/// Under [`FreeParticles::Release`], the step of a particle with 1 to d contacts in units of its
+/// force over `k_n` (1 would take a single contact exactly to zero overlap).
+pub const RELEASE_STEP: f64 = 2.0;
 /// Armijo constant of the line search.
 const ARMIJO: f64 = 1e-4;
 /// Line-search trials before the history is dropped.
@@ -113,6 +121,47 @@ pub struct MinimizeParams {
     /// the fixed input cell, whose force-balanced state must then hold the target stresses
     /// (else the run is refused: a held cell cannot move its pressure).
     pub cell_free: bool,
+    /// What the search direction does with particles that have no contact.
+    #[serde(default = "FreeParticles::before_format_4")]
+    pub free_particles: FreeParticles,
+}
+
+/// What the search direction does with the particles that touch nothing, or too little.
+///
+/// A particle without a contact has no force, yet the L-BFGS direction moves it: the
+/// correction pairs remember its steps from while it had a contact, and the two-loop recursion
+/// carries them on. Where the backbone holds most particles that helps (a particle that opens
+/// its contacts for an iteration keeps moving with its neighbors), and `move` is the default:
+/// from `generate`'s dilute states, 3d β = 3.3 λ = 10 and 2d β = 2.5 λ = 32 (seeds 1–3) reached
+/// the halt in 2.0–5.5× fewer evaluations than with `hold`. In a packing of mostly rattlers
+/// (3d β = 3.3 λ = 32 at N = 231,227: 170,000 rattlers, most without a contact) the carried
+/// moves keep pressing rattlers into the walls of their cages, and each new contact spoils the
+/// curvature the history has learned: there the largest |F_i| / (p_a D_i²) had median 1.6
+/// over 175,000 evaluations with `move`, 0.26 with `hold` and 0.021 with `release`
+/// (docs/BENCHMARKS.md, "Rattlers and the search direction").
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum FreeParticles {
+    /// The direction moves them like every other particle (formats 2 and 3 knew nothing else).
+    Move,
+    /// A particle without a contact keeps its reference position: it rides with the cell's
+    /// strain. Its gradient is zero, so the slope `g·d` of the direction is unchanged.
+    Hold,
+    /// As `hold`, and a particle with 1 to d contacts (too few to balance nonzero forces: a
+    /// rattler's last contacts, in a packing near its jammed state) steps off them by
+    /// [`RELEASE_STEP`] times its force over `k_n` instead of the L-BFGS direction, which leaves a
+    /// gap as wide as its overlap was, so that the next small move of a neighbor does not close
+    /// it again. Where such particles are transient members of the backbone this breaks the
+    /// backbone's convergence (2d β = 2.5 λ = 32, seed 1: 1.56 million evaluations against
+    /// 27,250 with `move`): it is for packings of mostly rattlers.
+    Release,
+}
+
+impl FreeParticles {
+    /// The behaviour of states and summaries written before the choice existed.
+    pub fn before_format_4() -> Self {
+        FreeParticles::Move
+    }
 }
 
 impl MinimizeParams {
@@ -132,6 +181,7 @@ impl MinimizeParams {
             thermo_every: 100,
             overlap_fraction: 0.5,
             cell_free: true,
+            free_particles: FreeParticles::Move,
         }
     }
 
@@ -289,9 +339,13 @@ pub struct Quiet;
 impl<const D: usize> MinimizeObserver<D> for Quiet {}
 
 /// The serialisable state of a minimisation (everything a resumed run needs, bit for bit).
+pub type MinimizeState = MinimizeStateOf<MinimizeParams>;
+
+/// A minimiser's state with its parameters of type `P`: [`MinimizeState`], or the layout of an
+/// older checkpoint format whose parameters had fewer fields.
 #[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct MinimizeState {
-    pub params: MinimizeParams,
+pub struct MinimizeStateOf<P> {
+    pub params: P,
     pub dim: usize,
     /// Input index of each internal slot.
     order: Vec<u32>,
@@ -326,9 +380,9 @@ pub struct MinimizeState {
     built_at: u64,
 }
 
-/// The parameters as checkpoint format 2 stored them (before the skin adapted).
-#[derive(Deserialize)]
-struct MinimizeParamsV2 {
+/// The parameters as checkpoint format 3 stored them (before free particles were held).
+#[derive(Clone, Debug, Deserialize)]
+pub struct MinimizeParamsV3 {
     pressure: f64,
     tol_p: f64,
     tol_f: f64,
@@ -337,14 +391,43 @@ struct MinimizeParamsV2 {
     max_displacement: f64,
     max_strain: f64,
     skin: f64,
+    skin_max: f64,
     kn: f64,
     thermo_every: u64,
     overlap_fraction: f64,
     cell_free: bool,
 }
 
-/// A minimiser's state as checkpoint format 2 stored it, read so that runs checkpointed before
-/// the skin adapted resume: they go on with their fixed skin, bit for bit.
+/// A minimiser's state as checkpoint format 3 stored it: runs checkpointed before free
+/// particles were held go on moving them, bit for bit.
+pub type MinimizeStateV3 = MinimizeStateOf<MinimizeParamsV3>;
+
+impl From<MinimizeStateV3> for MinimizeState {
+    fn from(v: MinimizeStateV3) -> Self {
+        let p = &v.params;
+        let params = MinimizeParams {
+            pressure: p.pressure,
+            tol_p: p.tol_p,
+            tol_f: p.tol_f,
+            max_evaluations: p.max_evaluations,
+            memory: p.memory,
+            max_displacement: p.max_displacement,
+            max_strain: p.max_strain,
+            skin: p.skin,
+            skin_max: p.skin_max,
+            kn: p.kn,
+            thermo_every: p.thermo_every,
+            overlap_fraction: p.overlap_fraction,
+            cell_free: p.cell_free,
+            free_particles: FreeParticles::Move,
+        };
+        v.with_params(params)
+    }
+}
+
+/// A minimiser's state as checkpoint format 2 stored it (before the skin adapted): format 3's
+/// parameters without `skin_max`, and no skin fields at the end. Read so that such runs resume
+/// with their fixed skin, bit for bit.
 #[derive(Deserialize)]
 pub struct MinimizeStateV2 {
     params: MinimizeParamsV2,
@@ -374,11 +457,27 @@ pub struct MinimizeStateV2 {
     held_a: Vec<f64>,
 }
 
-impl From<MinimizeStateV2> for MinimizeState {
+#[derive(Deserialize)]
+struct MinimizeParamsV2 {
+    pressure: f64,
+    tol_p: f64,
+    tol_f: f64,
+    max_evaluations: u64,
+    memory: usize,
+    max_displacement: f64,
+    max_strain: f64,
+    skin: f64,
+    kn: f64,
+    thermo_every: u64,
+    overlap_fraction: f64,
+    cell_free: bool,
+}
+
+impl From<MinimizeStateV2> for MinimizeStateV3 {
     fn from(v: MinimizeStateV2) -> Self {
         let p = v.params;
-        MinimizeState {
-            params: MinimizeParams {
+        MinimizeStateOf {
+            params: MinimizeParamsV3 {
                 pressure: p.pressure,
                 tol_p: p.tol_p,
                 tol_f: p.tol_f,
@@ -419,6 +518,47 @@ impl From<MinimizeStateV2> for MinimizeState {
             held_a: v.held_a,
             skin: p.skin,
             built_at: v.evaluations,
+        }
+    }
+}
+
+impl From<MinimizeStateV2> for MinimizeState {
+    fn from(v: MinimizeStateV2) -> Self {
+        MinimizeStateV3::from(v).into()
+    }
+}
+
+impl<P> MinimizeStateOf<P> {
+    /// The same state with other parameters (every other field moved, nothing copied).
+    fn with_params<Q>(self, params: Q) -> MinimizeStateOf<Q> {
+        MinimizeStateOf {
+            params,
+            dim: self.dim,
+            order: self.order,
+            ids: self.ids,
+            types: self.types,
+            diam: self.diam,
+            dens: self.dens,
+            image: self.image,
+            lo: self.lo,
+            h_ref: self.h_ref,
+            z: self.z,
+            precond: self.precond,
+            lbfgs: self.lbfgs,
+            contacts_at_restart: self.contacts_at_restart,
+            iterations: self.iterations,
+            evaluations: self.evaluations,
+            restarts: self.restarts,
+            builds: self.builds,
+            stalls: self.stalls,
+            capped: self.capped,
+            backtracks: self.backtracks,
+            halted: self.halted,
+            thermo: self.thermo,
+            held: self.held,
+            held_a: self.held_a,
+            skin: self.skin,
+            built_at: self.built_at,
         }
     }
 }

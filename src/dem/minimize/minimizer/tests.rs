@@ -79,3 +79,129 @@ fn gradient_is_exact_2d() {
 fn gradient_is_exact_3d() {
     gradient_matches_finite_differences::<3>();
 }
+
+/// Iterations at a held cell from a loose jittered lattice (diameters 0.8–1.4 at spacing 1.25,
+/// so that overlapping pairs push apart and lose their contacts), counting how often a particle
+/// with no contact before an iteration moved during it.
+fn moves_of_free_particles<const D: usize>(free: FreeParticles) -> (usize, usize) {
+    let mut pk = dense::<D>(if D == 3 { 5 } else { 8 }, 11);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    for d in pk.diameters.iter_mut() {
+        *d = 0.8 + 0.6 * rng.random::<f64>();
+    }
+    let mut p = params();
+    p.cell_free = false;
+    p.free_particles = free;
+    let mut m = Minimizer::<D>::new(&pk, &p, 1).unwrap();
+    let n = m.len();
+    let (mut free_seen, mut moved) = (0, 0);
+    for _ in 0..60 {
+        let idle: Vec<usize> = (0..n)
+            .filter(|&i| m.g[i * D..(i + 1) * D].iter().all(|&g| g == 0.0))
+            .collect();
+        let before = m.st.z.clone();
+        if !m.iterate().unwrap() {
+            break;
+        }
+        free_seen += idle.len();
+        moved += idle
+            .iter()
+            .filter(|&&i| before[i * D..(i + 1) * D] != m.st.z[i * D..(i + 1) * D])
+            .count();
+    }
+    (free_seen, moved)
+}
+
+/// A particle that touches nothing stays where it is under [`FreeParticles::Hold`], while the
+/// L-BFGS history moves such particles under [`FreeParticles::Move`] (the test's own check that
+/// it can fail).
+fn free_particles_are_held<const D: usize>() {
+    for mode in [FreeParticles::Hold, FreeParticles::Release] {
+        let (seen, moved) = moves_of_free_particles::<D>(mode);
+        assert!(
+            seen > 50,
+            "only {seen} free particle-iterations: the scene does not test it"
+        );
+        assert_eq!(
+            moved, 0,
+            "{mode:?}: {moved} of {seen} free particle-iterations moved"
+        );
+    }
+    let (seen, moved) = moves_of_free_particles::<D>(FreeParticles::Move);
+    assert!(moved > seen / 10, "history moved {moved} of {seen}");
+}
+
+#[test]
+fn free_particles_are_held_2d() {
+    free_particles_are_held::<2>();
+}
+
+#[test]
+fn free_particles_are_held_3d() {
+    free_particles_are_held::<3>();
+}
+
+/// Under [`FreeParticles::Release`] a particle with 1 to d contacts steps off them: its
+/// direction is twice its force over k_n (a lone contact of overlap δ opens to a gap of δ
+/// against a neighbor that stays), every other particle with contacts keeps the L-BFGS
+/// direction.
+fn released_particles_step_off_their_contacts<const D: usize>() {
+    let mut pk = dense::<D>(if D == 3 { 5 } else { 8 }, 11);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    for d in pk.diameters.iter_mut() {
+        *d = 0.9 + 0.8 * rng.random::<f64>();
+    }
+    let mut p = params();
+    p.cell_free = false;
+    p.free_particles = FreeParticles::Release;
+    let mut m = Minimizer::<D>::new(&pk, &p, 1).unwrap();
+    for _ in 0..2 {
+        assert!(m.iterate().unwrap());
+    }
+    let (z, _, _) = m.contact_stiffness();
+    let mut plain = Vec::new();
+    m.st.lbfgs
+        .direction(&m.g, &Diagonal(&m.st.precond), &mut plain);
+    let mut d = plain.clone();
+    m.treat_free_particles(&mut d);
+    let (mut released, mut kept) = (0, 0);
+    for (i, &zi) in z.iter().enumerate() {
+        let (di, gi, pi) = (
+            &d[i * D..(i + 1) * D],
+            &m.g[i * D..(i + 1) * D],
+            &plain[i * D..(i + 1) * D],
+        );
+        if zi == 0 {
+            assert!(
+                di.iter().all(|&x| x == 0.0),
+                "particle {i} without contacts moves"
+            );
+        } else if zi as usize <= D {
+            released += 1;
+            for c in 0..D {
+                assert_eq!(
+                    di[c],
+                    -RELEASE_STEP * gi[c] / p.kn,
+                    "particle {i}, z = {zi}"
+                );
+            }
+        } else {
+            kept += 1;
+            assert_eq!(di, pi, "particle {i}, z = {zi}");
+        }
+    }
+    assert!(
+        released > 5 && kept > 5,
+        "{released} released, {kept} kept: the scene does not test it"
+    );
+}
+
+#[test]
+fn released_particles_step_off_their_contacts_2d() {
+    released_particles_step_off_their_contacts::<2>();
+}
+
+#[test]
+fn released_particles_step_off_their_contacts_3d() {
+    released_particles_step_off_their_contacts::<3>();
+}
