@@ -80,19 +80,25 @@ fn gradient_is_exact_3d() {
     gradient_matches_finite_differences::<3>();
 }
 
-/// Iterations at a held cell from a loose jittered lattice (diameters 0.8–1.4 at spacing 1.25,
-/// so that overlapping pairs push apart and lose their contacts), counting how often a particle
-/// with no contact before an iteration moved during it.
-fn moves_of_free_particles<const D: usize>(free: FreeParticles) -> (usize, usize) {
+/// A minimiser at a held cell on the jittered lattice of [`dense`] with diameters drawn from
+/// `[lo, lo + span)` instead: loose enough that overlapping pairs push apart and lose contacts.
+fn loose_held_cell<const D: usize>(lo: f64, span: f64, free: FreeParticles) -> Minimizer<D> {
     let mut pk = dense::<D>(if D == 3 { 5 } else { 8 }, 11);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
     for d in pk.diameters.iter_mut() {
-        *d = 0.8 + 0.6 * rng.random::<f64>();
+        *d = lo + span * rng.random::<f64>();
     }
     let mut p = params();
     p.cell_free = false;
     p.free_particles = free;
-    let mut m = Minimizer::<D>::new(&pk, &p, 1).unwrap();
+    Minimizer::<D>::new(&pk, &p, 1).unwrap()
+}
+
+/// Iterations at a held cell from a loose jittered lattice (diameters 0.8–1.4 at spacing 1.25,
+/// so that overlapping pairs push apart and lose their contacts), counting how often a particle
+/// with no contact before an iteration moved during it.
+fn moves_of_free_particles<const D: usize>(free: FreeParticles) -> (usize, usize) {
+    let mut m = loose_held_cell::<D>(0.8, 0.6, free);
     let n = m.len();
     let (mut free_seen, mut moved) = (0, 0);
     for _ in 0..60 {
@@ -146,15 +152,7 @@ fn free_particles_are_held_3d() {
 /// against a neighbor that stays), every other particle with contacts keeps the L-BFGS
 /// direction.
 fn released_particles_step_off_their_contacts<const D: usize>() {
-    let mut pk = dense::<D>(if D == 3 { 5 } else { 8 }, 11);
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
-    for d in pk.diameters.iter_mut() {
-        *d = 0.9 + 0.8 * rng.random::<f64>();
-    }
-    let mut p = params();
-    p.cell_free = false;
-    p.free_particles = FreeParticles::Release;
-    let mut m = Minimizer::<D>::new(&pk, &p, 1).unwrap();
+    let mut m = loose_held_cell::<D>(0.9, 0.8, FreeParticles::Release);
     for _ in 0..2 {
         assert!(m.iterate().unwrap());
     }
@@ -181,7 +179,7 @@ fn released_particles_step_off_their_contacts<const D: usize>() {
             for c in 0..D {
                 assert_eq!(
                     di[c],
-                    -RELEASE_STEP * gi[c] / p.kn,
+                    -RELEASE_STEP * gi[c] / m.law.kn,
                     "particle {i}, z = {zi}"
                 );
             }
