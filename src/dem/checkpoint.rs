@@ -204,8 +204,10 @@ fn write<T: Serialize>(
 /// A state kept in checkpoints, with the layouts of the older formats still read.
 trait Stored: DeserializeOwned {
     /// Decodes `(state, metadata)` from `b`, written in format `version` ([`OLDEST`] to
-    /// [`VERSION`]), returning the bytes after it.
-    fn take(version: u32, b: &[u8]) -> postcard::Result<((Self, String), &[u8])>;
+    /// [`VERSION`]), returning the bytes after it; by default every format has one layout.
+    fn take(_version: u32, b: &[u8]) -> postcard::Result<((Self, String), &[u8])> {
+        postcard::take_from_bytes(b)
+    }
 }
 
 /// Decodes `(Old, metadata)` and converts the state.
@@ -214,11 +216,7 @@ fn take_as<Old: DeserializeOwned + Into<T>, T>(b: &[u8]) -> postcard::Result<((T
     Ok(((old.into(), meta), rest))
 }
 
-impl<const D: usize> Stored for EngineState<D> {
-    fn take(_: u32, b: &[u8]) -> postcard::Result<((Self, String), &[u8])> {
-        postcard::take_from_bytes(b)
-    }
-}
+impl<const D: usize> Stored for EngineState<D> {}
 
 impl Stored for MinimizeState {
     fn take(version: u32, b: &[u8]) -> postcard::Result<((Self, String), &[u8])> {
@@ -449,11 +447,7 @@ mod tests {
     }
 
     /// The tests' stand-in state, the same in every format.
-    impl Stored for Vec<f64> {
-        fn take(_: u32, b: &[u8]) -> postcard::Result<((Self, String), &[u8])> {
-            postcard::take_from_bytes(b)
-        }
-    }
+    impl Stored for Vec<f64> {}
 
     /// The state after a format change, whose older layout is converted on reading.
     #[derive(serde::Deserialize, Debug, PartialEq)]

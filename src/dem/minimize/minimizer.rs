@@ -527,31 +527,47 @@ impl<const D: usize> Minimizer<D> {
         Ok(())
     }
 
-    /// Contacts per particle (internal order) and the strain stiffness of the contacts.
-    fn contact_stiffness(&self) -> (Vec<u32>, Vec<f64>, usize) {
-        let n = self.len();
+    /// Calls `each(i, j, r_ij, |r_ij|²)` for every pair of the list in contact (internal order).
+    fn for_each_contact(&self, mut each: impl FnMut(usize, usize, &Vector<D>, f64)) {
         let (start, nbr) = self.list.raw();
         let codes = self.list.image_codes().expect("checked at build");
-        let mut z = vec![0u32; n];
-        let sl = slots::<D>();
-        let mut cell = vec![0.0; sl.len()];
-        let mut total = 0;
-        for i in 0..n {
+        for i in 0..self.len() {
             for k in start[i] as usize..start[i + 1] as usize {
                 let j = nbr[k] as usize;
                 let del = self.p[i].x - (self.p[j].x + self.shifts[codes[k] as usize]);
                 let rs = self.p[i].radius + self.p[j].radius;
                 let r2 = del.norm_squared();
                 if r2 < rs * rs {
-                    z[i] += 1;
-                    z[j] += 1;
-                    total += 1;
-                    for (m, &(a, b)) in sl.iter().enumerate() {
-                        cell[m] += self.law.kn * del[a] * del[a] / r2 * del[b] * del[b];
-                    }
+                    each(i, j, &del, r2);
                 }
             }
         }
+    }
+
+    /// Contacts per particle (internal order).
+    fn contact_counts(&self) -> Vec<u32> {
+        let mut z = vec![0u32; self.len()];
+        self.for_each_contact(|i, j, _, _| {
+            z[i] += 1;
+            z[j] += 1;
+        });
+        z
+    }
+
+    /// Contacts per particle (internal order) and the strain stiffness of the contacts.
+    fn contact_stiffness(&self) -> (Vec<u32>, Vec<f64>, usize) {
+        let mut z = vec![0u32; self.len()];
+        let sl = slots::<D>();
+        let mut cell = vec![0.0; sl.len()];
+        let mut total = 0;
+        self.for_each_contact(|i, j, del, r2| {
+            z[i] += 1;
+            z[j] += 1;
+            total += 1;
+            for (m, &(a, b)) in sl.iter().enumerate() {
+                cell[m] += self.law.kn * del[a] * del[a] / r2 * del[b] * del[b];
+            }
+        });
         (z, cell, total)
     }
 
@@ -702,16 +718,14 @@ impl<const D: usize> Minimizer<D> {
     /// The direction's components for particles that touch nothing or too little
     /// ([`FreeParticles`]): under `hold` a particle without a contact keeps its reference
     /// position (its force is zero, so the slope `g·d` stays what it was); under `release` a
-    /// particle with 1 to d contacts also steps off them, by [`RELEASE_STEP`] times its force over
-    /// `k_n`, in place of the L-BFGS direction.
-    fn treat_free_particles(&self, d: &mut [f64]) {
-        let mode = self.st.params.free_particles;
-        if mode == FreeParticles::Move {
+    /// particle with 1 to d contacts (`counts`, given under `release` only) also steps off them,
+    /// by [`RELEASE_STEP`] times its force over `k_n`, in place of the L-BFGS direction.
+    fn treat_free_particles(&self, d: &mut [f64], counts: Option<&[u32]>) {
+        if self.st.params.free_particles == FreeParticles::Move {
             return;
         }
         let n = self.len();
-        if mode == FreeParticles::Release {
-            let (zc, _, _) = self.contact_stiffness();
+        if let Some(zc) = counts {
             let kn = self.law.kn;
             for i in 0..n {
                 if zc[i] >= 1 && (zc[i] as usize) <= D {
@@ -739,14 +753,17 @@ impl<const D: usize> Minimizer<D> {
         self.st
             .lbfgs
             .direction(&self.g, &Diagonal(&self.st.precond), &mut d);
-        self.treat_free_particles(&mut d);
+        // the contacts of the state, counted once for both directions this iteration may try
+        let counts = (self.st.params.free_particles == FreeParticles::Release)
+            .then(|| self.contact_counts());
+        self.treat_free_particles(&mut d, counts.as_deref());
         let mut slope = dot(&self.g, &d);
         if !(slope < 0.0) {
             self.st.lbfgs.clear();
             self.st
                 .lbfgs
                 .direction(&self.g, &Diagonal(&self.st.precond), &mut d);
-            self.treat_free_particles(&mut d);
+            self.treat_free_particles(&mut d, counts.as_deref());
             slope = dot(&self.g, &d);
         }
         self.timing.lbfgs += t.elapsed().as_secs_f64();

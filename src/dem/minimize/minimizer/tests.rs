@@ -156,12 +156,12 @@ fn released_particles_step_off_their_contacts<const D: usize>() {
     for _ in 0..2 {
         assert!(m.iterate().unwrap());
     }
-    let (z, _, _) = m.contact_stiffness();
+    let z = m.contact_counts();
     let mut plain = Vec::new();
     m.st.lbfgs
         .direction(&m.g, &Diagonal(&m.st.precond), &mut plain);
     let mut d = plain.clone();
-    m.treat_free_particles(&mut d);
+    m.treat_free_particles(&mut d, Some(&z));
     let (mut released, mut kept) = (0, 0);
     for (i, &zi) in z.iter().enumerate() {
         let (di, gi, pi) = (
