@@ -557,6 +557,41 @@ fn a_resumed_run_keeps_the_free_particle_choice_it_was_given() {
     assert!(s["residual"].as_f64().unwrap() < 1e-3, "{s}");
 }
 
+/// `--tol-f` given with `--resume` replaces the checkpoint's: a run that halted at the default
+/// goes on from its halted state to the tighter tolerance (more evaluations, a residual below
+/// it), and a tolerance the minimiser refuses is refused on resume as at the start.
+#[test]
+fn a_resumed_run_takes_a_new_force_tolerance() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = generate(dir.path(), "2", "300", "0.3");
+    let out = dir.path().join("out");
+    let o_s = out.display().to_string();
+    let base = ["jam", &data, "--protocol", "minimize", "--json", "-o", &o_s];
+    let (s, _) = json_of(&base);
+    assert_eq!(s["halted"], true, "{s}");
+    let r0 = s["residual"].as_f64().unwrap();
+    assert!(
+        r0 < 1e-3 && r0 > 1e-5,
+        "{s}: the halt does not leave room for a tighter one"
+    );
+    let (t, err) = json_of(&[&base[..], &["--resume", "--tol-f", "1e-5"]].concat());
+    assert!(
+        err.contains("--tol-f 1e-5 from here on (the checkpoint's run: 1e-3)"),
+        "{err}"
+    );
+    assert_eq!(t["halted"], true, "{t}");
+    assert!(t["residual"].as_f64().unwrap() < 1e-5, "{t}");
+    assert!(
+        t["evaluations"].as_u64().unwrap() > s["evaluations"].as_u64().unwrap(),
+        "{t}"
+    );
+    assert_eq!(t["minimize"]["tol_f"], 1e-5, "{t}");
+    let out = powerjam(&[&base[..], &["--resume", "--tol-f", "0"]].concat());
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--tol-f"), "{err}");
+}
+
 /// A minimisation whose whole checkpoint is lost (a run kept across machines with only its
 /// lean checkpoint) goes on from the lean one: at the iteration and evaluation count it
 /// reached, not from the start, and to a halted state that the outside judge accepts.

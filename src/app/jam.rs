@@ -22,9 +22,11 @@ pub use crate::jam::{EngineChoice, Method, Summary};
 /// Settings of `--protocol minimize`.
 #[derive(Debug, Clone, clap::Args)]
 pub struct MinimizeArgs {
-    /// Halt when max_i |F_i| / (p_a D_i^(d-1)) falls below this (minimize).
-    #[arg(long, default_value_t = 1e-3)]
-    pub tol_f: f64,
+    /// Halt when max_i |F_i| / (p_a D_i^(d-1)) falls below this (minimize; default 1e-3). With
+    /// --resume it replaces the checkpoint's, and a run that had halted is tested again against
+    /// it, so that a tighter tolerance goes on from the halted state.
+    #[arg(long)]
+    pub tol_f: Option<f64>,
     /// Upper bound on force evaluations (minimize; default 2000000). With --resume it replaces
     /// the checkpoint's, so that a run stopped at its budget goes on.
     #[arg(long)]
@@ -120,7 +122,9 @@ impl Args {
     fn minimize_params(&self) -> MinimizeParams {
         // only the pressure, tolerance, skin and stiffness are read: none depends on the dimension
         let mut p = MinimizeParams::for_jam(&self.protocol.params(3));
-        p.tol_f = self.minimize.tol_f;
+        if let Some(t) = self.minimize.tol_f {
+            p.tol_f = t;
+        }
         if let Some(n) = self.minimize.max_evaluations {
             p.max_evaluations = n;
         }
@@ -166,6 +170,7 @@ impl Args {
             resume_max_steps: self.protocol.max_steps,
             resume_max_evaluations: self.minimize.max_evaluations,
             resume_free_particles: self.minimize.free_particles,
+            resume_tol_f: self.minimize.tol_f,
             neighbor: self.neighbor,
             ranks: self.ranks,
         }

@@ -42,6 +42,15 @@ pub(super) fn run(job: &JamRun) -> Result<Summary> {
             }
             state.params.free_particles = f;
         }
+        if let Some(t) = job.resume_tol_f {
+            if t != state.params.tol_f {
+                eprintln!(
+                    "  --tol-f {t:e} from here on (the checkpoint's run: {:e})",
+                    state.params.tol_f
+                );
+                state.retarget_tol_f(t)?;
+            }
+        }
         let from = state.iterations();
         eprintln!("resuming {} at iteration {from}", ckpt.display());
         if lean {

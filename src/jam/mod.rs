@@ -138,6 +138,9 @@ pub struct JamRun {
     /// On resume, the minimiser's treatment of particles without contacts, replacing the
     /// checkpoint's (the checkpoints the resumed run writes keep the new choice).
     pub resume_free_particles: Option<FreeParticles>,
+    /// On resume, the minimiser's force tolerance, replacing the checkpoint's; a halted state is
+    /// tested again against it (a tighter one goes on, a looser one halts where it passes).
+    pub resume_tol_f: Option<f64>,
     /// LAMMPS neighbor style (LAMMPS routes).
     pub neighbor: NeighborStyle,
     /// MPI ranks (LAMMPS routes).
@@ -164,6 +167,7 @@ impl JamRun {
             resume_max_steps: None,
             resume_max_evaluations: None,
             resume_free_particles: None,
+            resume_tol_f: None,
             neighbor: NeighborStyle::Multi,
             ranks: 1,
         }

@@ -614,6 +614,18 @@ impl MinimizeState {
     pub fn builds(&self) -> u64 {
         self.builds
     }
+    /// Replaces the force tolerance of the halt; a halted state is tested again against it
+    /// when the run goes on (a tighter tolerance continues from it, a looser one halts as soon
+    /// as the state passes it).
+    pub fn retarget_tol_f(&mut self, tol_f: f64) -> Result<()> {
+        let mut p = self.params.clone();
+        p.tol_f = tol_f;
+        p.validate()?;
+        self.params = p;
+        self.halted = false;
+        Ok(())
+    }
+
     /// True once the halt test has passed.
     pub fn halted(&self) -> bool {
         self.halted
