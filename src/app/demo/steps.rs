@@ -87,7 +87,7 @@ pub(super) fn jam_step(scene: &Scene, dir: &Path, threads: usize) -> (jam::Args,
             dump_every: paper.dump_every,
         },
         minimize: MinimizeArgs {
-            tol_f: Some(min.tol_f),
+            tol_f: None,
             max_evaluations: None,
             memory: min.memory,
             max_displacement: min.max_displacement,
