@@ -128,7 +128,7 @@ pub struct JamRun {
     /// Seconds between checkpoints of the native routes.
     pub checkpoint_every: f64,
     /// Continue from `output/checkpoint.bin` when it exists (its stored settings win, but for
-    /// the budgets below).
+    /// the `resume_*` ones below: the budgets, the free-particle choice and the force tolerance).
     pub resume: bool,
     /// On resume, a step budget that replaces the checkpoint's (the dynamics routes), so that a
     /// run stopped at its `--max-steps` goes on; the path is the same, only where it stops moves.
