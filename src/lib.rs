@@ -17,6 +17,7 @@
 #![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod app;
+pub mod cages;
 pub mod cell;
 pub mod contacts;
 pub mod dem;

@@ -33,7 +33,7 @@ fn quick_reproduction_writes_the_paper_columns_and_resumes() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("rep");
     let o = out.display().to_string();
-    let run = powerjam(&["reproduce", "--quick", "--out", &o]);
+    let run = powerjam(&["reproduce", "--quick", "--cage-sweeps", "200", "--out", &o]);
     assert!(
         run.status.success(),
         "{}",
@@ -66,14 +66,19 @@ fn quick_reproduction_writes_the_paper_columns_and_resumes() {
         assert_eq!(powerjam::with_packing!(&p.packing, q => q.len()) as f64, n);
         // no quick system has a fractal window: d_f is left empty, as the paper leaves it
         assert!(r[8].is_empty() && r[9].is_empty(), "{r:?}");
-        assert_eq!(r[10], "minimize");
+        assert_eq!(r[10], "minimize + cages 200");
         // jam and analysis of a run that was never interrupted
         assert!(f(11) > 0.0, "{r:?}");
     }
     let (shead, srows) = table(&out.join("systems.csv"));
     let refusal = shead.iter().position(|h| h == "auto_refusal").unwrap();
+    let col = |name: &str| shead.iter().position(|h| h == name).unwrap();
     for s in &srows {
         assert!(s[refusal].contains("no fractal regime"), "{s:?}");
+        assert_eq!(s[col("cage_sweeps")], "200", "{s:?}");
+        // the rattlers moved, caged: by less than the smallest diameter at these λ
+        let rms: f64 = s[col("cage_rms_displacement")].parse().unwrap();
+        assert!(rms > 0.01 && rms < 1.0, "{s:?}");
     }
     for f in [
         "sq_2d_all.png",
@@ -86,6 +91,57 @@ fn quick_reproduction_writes_the_paper_columns_and_resumes() {
         assert!(out.join(f).is_file(), "{f}");
     }
 
+    // another sweep count gives the finished systems of the dimension asked for a new cage
+    // stage from their jammed states, and changes nothing else in their rows
+    let cages = powerjam(&[
+        "reproduce",
+        "--quick",
+        "--cage-sweeps",
+        "100",
+        "--dim",
+        "2",
+        "--out",
+        &o,
+    ]);
+    let err = String::from_utf8_lossy(&cages.stderr);
+    assert!(cages.status.success(), "{err}");
+    let twod = rows.iter().filter(|r| r[0] == "2").count();
+    assert_eq!(
+        err.matches("the cage stage (100 sweeps) is new").count(),
+        twod,
+        "{err}"
+    );
+    assert_eq!(
+        err.matches("done earlier (").count(),
+        rows.len() - twod,
+        "{err}"
+    );
+    let (_, rows_c) = table(&out.join("table1.csv"));
+    for (a, b) in rows.iter().zip(&rows_c) {
+        assert_eq!(a[..10], b[..10]);
+        let want = if a[0] == "2" {
+            "minimize + cages 100"
+        } else {
+            "minimize + cages 200"
+        };
+        assert_eq!(b[10], want, "{b:?}");
+    }
+    let back = powerjam(&[
+        "reproduce",
+        "--quick",
+        "--cage-sweeps",
+        "200",
+        "--dim",
+        "2",
+        "--out",
+        &o,
+    ]);
+    assert!(
+        back.status.success(),
+        "{}",
+        String::from_utf8_lossy(&back.stderr)
+    );
+
     // a finished system is skipped; one whose analysis was lost is redone from its jam, which
     // resumes at its end: the same numbers
     let last = out.join(folder(&rows[3]));
@@ -96,7 +152,7 @@ fn quick_reproduction_writes_the_paper_columns_and_resumes() {
     };
     let first_jam = jam_total(&last);
     std::fs::remove_file(last.join("system.json")).unwrap();
-    let again = powerjam(&["reproduce", "--quick", "--out", &o]);
+    let again = powerjam(&["reproduce", "--quick", "--cage-sweeps", "200", "--out", &o]);
     assert!(
         again.status.success(),
         "{}",
@@ -120,7 +176,15 @@ fn quick_reproduction_writes_the_paper_columns_and_resumes() {
     // the figures are drawn from the others
     std::fs::remove_dir_all(&last).unwrap();
     std::fs::remove_file(out.join("df_beta_3d.png")).unwrap();
-    let tables = powerjam(&["reproduce", "--quick", "--tables-only", "--out", &o]);
+    let tables = powerjam(&[
+        "reproduce",
+        "--quick",
+        "--tables-only",
+        "--cage-sweeps",
+        "200",
+        "--out",
+        &o,
+    ]);
     let err = String::from_utf8_lossy(&tables.stderr);
     assert!(tables.status.success(), "{err}");
     assert_eq!(

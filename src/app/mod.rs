@@ -9,6 +9,7 @@
 use clap::{Parser, Subcommand};
 
 pub mod bench;
+pub mod cages;
 pub mod collapse;
 pub mod convert;
 pub mod deck;
@@ -47,6 +48,8 @@ pub enum Command {
     Jam(jam::Args),
     /// Contacts, rattlers and packing statistics.
     Rattlers(rattlers::Args),
+    /// Sample the rattlers uniformly over their cages, the backbone frozen (hard-sphere MC).
+    Cages(cages::Args),
     /// Static structure factor S(q) on the triclinic cell.
     Sq(sq::Args),
     /// Fit the fractal dimension d_f from S(q) ~ q^-d_f.
@@ -74,6 +77,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Convert(a) => convert::run(a),
         Command::Jam(a) => jam::run(a),
         Command::Rattlers(a) => rattlers::run(a),
+        Command::Cages(a) => cages::run(a),
         Command::Sq(a) => sq::run(a),
         Command::Fit(a) => fit::run(a),
         Command::Collapse(a) => collapse::run(a),

@@ -38,6 +38,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::app::fit::{fit_curve, FitReport};
 use crate::app::plot::WindowArgs;
+use crate::cages::{CageParams, CageReport, CageSampler};
 use crate::contacts::Analysis;
 use crate::fractal::Curve;
 use crate::jam::{JamRun, Method};
@@ -72,6 +73,17 @@ pub struct Args {
     /// Threads of the minimiser (S(q) uses every core).
     #[arg(long, default_value_t = 2)]
     pub threads: usize,
+    /// Metropolis sweeps of the cage stage: the jammed state's rattlers sampled uniformly over
+    /// their cages, the backbone frozen (`powerjam cages`), before the S(q) that gives d_f. 0
+    /// leaves the rattlers where the minimiser quenched them. A finished system without this
+    /// stage, or with another sweep count, gets it on the next run (its jam is redone where
+    /// `jam/final.data` is gone).
+    #[arg(long, default_value_t = DEFAULT_CAGE_SWEEPS)]
+    pub cage_sweeps: usize,
+    /// Run only the systems of this dimension; the others' rows come from their finished
+    /// systems, as with --tables-only.
+    #[arg(long, value_parser = clap::value_parser!(u8).range(2..=3))]
+    pub dim: Option<u8>,
     /// Run nothing: rewrite table1.csv, systems.csv and the figures from the systems that have
     /// finished, the others listed as pending (while a long jam runs elsewhere, or to see one
     /// finished system in the figures before the next one in the plan has run).
@@ -443,6 +455,25 @@ impl FitOutcome {
     }
 }
 
+/// Sweeps of the cage stage by default (docs/BENCHMARKS.md, "Cage sampling against its cost").
+pub const DEFAULT_CAGE_SWEEPS: usize = 2000;
+
+/// Skin of the cage stage's overlap list: wide enough that the list is rebuilt every few sweeps
+/// (docs/BENCHMARKS.md, "Cage sampling against its cost").
+const CAGE_SKIN: f64 = 4.0;
+
+/// The cage stage of a system: its rattlers sampled over their cages, and the S(q) of all
+/// particles of that state fitted as the jammed state's is.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct CageOutcome {
+    pub sweeps: usize,
+    pub report: CageReport,
+    /// The window fit (1.5·2π/λ ≤ q ≤ 1) and the automatic one, of `sq_cages.csv`.
+    pub fit: FitOutcome,
+    pub fit_auto: FitOutcome,
+    pub wall_s: f64,
+}
+
 /// What a finished system leaves in `system.json`.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct SystemResult {
@@ -452,9 +483,36 @@ pub struct SystemResult {
     pub evaluations: u64,
     pub residual: f64,
     pub z_nr: f64,
+    /// The fits of the jammed state as the minimiser left it (the rattlers where it quenched
+    /// them); `row.d_f` is that of the cage stage where there is one.
     pub fit_all: FitOutcome,
     pub fit_nr: FitOutcome,
     pub fit_auto: FitOutcome,
+    /// Absent in systems finished before the stage existed, and with --cage-sweeps 0.
+    #[serde(default)]
+    pub cages: Option<CageOutcome>,
+}
+
+impl SystemResult {
+    /// Sets the cage stage and the row's d_f and protocol from it (d_f empty where its automatic
+    /// search finds no fractal regime, as for the jammed state).
+    fn with_cages(mut self, c: Option<CageOutcome>, protocol: &str) -> Self {
+        let (fit, auto) = match &c {
+            Some(c) => (&c.fit, &c.fit_auto),
+            None => (&self.fit_all, &self.fit_auto),
+        };
+        (self.row.d_f, self.row.d_f_err) = if auto.d_f.is_some() {
+            (fit.d_f, fit.d_f_err)
+        } else {
+            (None, None)
+        };
+        self.row.protocol = match &c {
+            Some(c) => format!("{protocol} + cages {}", c.sweeps),
+            None => protocol.to_string(),
+        };
+        self.cages = c;
+        self
+    }
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -515,19 +573,48 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             s.n
         );
         let done = dir.join("system.json");
-        let (r, ran) = if let Some(r) = finished(&args.output, s)? {
-            eprintln!("{tag}: done earlier ({})", done.display());
-            (r, false)
-        } else if args.tables_only {
-            eprintln!("{tag}: not finished (--tables-only runs nothing)");
-            entries.push(Entry::Pending(s.clone()));
-            write_tables(&args.output, &entries, &plan[k + 1..], limit)?;
-            continue;
-        } else {
-            let r = run_system(s, &dir, args.threads, &tag)
-                .with_context(|| format!("system {}", s.name()))?;
-            crate::output::write_json(&done, &r)?;
-            (r, true)
+        let idle = args.tables_only || args.dim.is_some_and(|d| d as usize != s.d);
+        let earlier = finished(&args.output, s)?;
+        let stale = |r: &SystemResult| r.cages.as_ref().map_or(0, |c| c.sweeps) != args.cage_sweeps;
+        let (r, ran) = match earlier {
+            Some(r) if idle || !stale(&r) => {
+                eprintln!("{tag}: done earlier ({})", done.display());
+                (r, false)
+            }
+            Some(r) if dir.join("jam/final.data").is_file() => {
+                eprintln!(
+                    "{tag}: done earlier; the cage stage ({} sweeps) is new",
+                    args.cage_sweeps
+                );
+                let c = cage_stage(s, &dir, args.cage_sweeps, &tag)?;
+                let protocol = jam_protocol(&dir);
+                let r = r.with_cages(c, &protocol);
+                crate::output::write_json(&done, &r)?;
+                (r, true)
+            }
+            None if idle => {
+                if args.tables_only {
+                    eprintln!("{tag}: not finished (--tables-only runs nothing)");
+                } else {
+                    eprintln!("{tag}: not finished (--dim runs the other dimension)");
+                }
+                entries.push(Entry::Pending(s.clone()));
+                write_tables(&args.output, &entries, &plan[k + 1..], limit)?;
+                continue;
+            }
+            earlier => {
+                if earlier.is_some() {
+                    eprintln!(
+                        "{tag}: done earlier without the cage stage of {} sweeps, and its \
+                         jam/final.data is gone: jammed again",
+                        args.cage_sweeps
+                    );
+                }
+                let r = run_system(s, &dir, args.threads, args.cage_sweeps, &tag)
+                    .with_context(|| format!("system {}", s.name()))?;
+                crate::output::write_json(&done, &r)?;
+                (r, true)
+            }
         };
         entries.push(Entry::Done(Box::new(r)));
         // the tables are rewritten after every system, so a stopped run leaves the rows it
@@ -552,7 +639,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn run_system(s: &System, dir: &Path, threads: usize, tag: &str) -> anyhow::Result<SystemResult> {
+fn run_system(
+    s: &System,
+    dir: &Path,
+    threads: usize,
+    cage_sweeps: usize,
+    tag: &str,
+) -> anyhow::Result<SystemResult> {
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     let initial = dir.join("initial.data");
     if !initial.is_file() {
@@ -635,12 +728,8 @@ fn run_system(s: &System, dir: &Path, threads: usize, tag: &str) -> anyhow::Resu
     let fit_nr = fit(1, &window, "nr")?;
     let fit_auto = fit(0, &auto, "auto")?;
     let stats = &analysis.stats;
-    let (d_f, d_f_err) = if fit_auto.d_f.is_some() {
-        (fit_all.d_f, fit_all.d_f_err)
-    } else {
-        (None, None)
-    };
     let volume = crate::with_packing!(&particles.packing, p => p.cell.volume());
+    let cages = cage_stage(s, dir, cage_sweeps, tag)?;
     let row = TableRow {
         d: s.d,
         beta: s.beta,
@@ -650,24 +739,14 @@ fn run_system(s: &System, dir: &Path, threads: usize, tag: &str) -> anyhow::Resu
         rho: stats.rho,
         rho_NR: stats.rho_nr,
         phi_R: stats.phi_r,
-        d_f,
-        d_f_err,
-        protocol: "minimize".into(),
+        d_f: None,
+        d_f_err: None,
+        protocol: String::new(),
         wall_s: jam
             .wall_seconds_total
             .map(|w| w + analysed.elapsed().as_secs_f64()),
     };
-    eprintln!(
-        "{tag}: ρ = {:.4}, ρ_NR = {:.4}, φ_R = {:.3}, d_f = {}",
-        row.rho,
-        row.rho_NR,
-        row.phi_R,
-        match (d_f, d_f_err) {
-            (Some(a), Some(b)) => format!("{a:.3} ± {b:.3}"),
-            _ => "— (no fractal regime found)".into(),
-        }
-    );
-    Ok(SystemResult {
+    let r = SystemResult {
         system: s.clone(),
         row,
         halted: jam.halted,
@@ -677,7 +756,90 @@ fn run_system(s: &System, dir: &Path, threads: usize, tag: &str) -> anyhow::Resu
         fit_all,
         fit_nr,
         fit_auto,
-    })
+        cages: None,
+    }
+    .with_cages(cages, &jam_protocol(dir));
+    eprintln!(
+        "{tag}: ρ = {:.4}, ρ_NR = {:.4}, φ_R = {:.3}, d_f = {}",
+        r.row.rho,
+        r.row.rho_NR,
+        r.row.phi_R,
+        match (r.row.d_f, r.row.d_f_err) {
+            (Some(a), Some(b)) => format!("{a:.3} ± {b:.3}"),
+            _ => "— (no fractal regime found)".into(),
+        }
+    );
+    Ok(r)
+}
+
+/// The jam's protocol as the table names it: `minimize`, with the force tolerance where it is
+/// not the default 10⁻³ (a jam halted at a looser one on resume).
+fn jam_protocol(dir: &Path) -> String {
+    let tol = std::fs::read_to_string(dir.join("jam/summary.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .and_then(|v| v["minimize"]["tol_f"].as_f64());
+    match tol {
+        Some(t) if (t - 1e-3).abs() > 1e-15 => format!("minimize --tol-f {t}"),
+        _ => "minimize".into(),
+    }
+}
+
+/// The cage stage ([`CageOutcome`]) on `dir/jam/final.data`: writes `cages.json`,
+/// `sq_cages.csv`, `fit_cages.json` and `fit_cages_auto.json` (None for 0 sweeps).
+fn cage_stage(
+    s: &System,
+    dir: &Path,
+    sweeps: usize,
+    tag: &str,
+) -> anyhow::Result<Option<CageOutcome>> {
+    if sweeps == 0 {
+        return Ok(None);
+    }
+    let started = Instant::now();
+    eprintln!("{tag}: cage stage ({sweeps} sweeps), S(q), fits");
+    let particles = read_particles(&dir.join("jam/final.data"), &ReadOptions::default())?;
+    let mut packing = particles.packing;
+    let bar = crate::progress::bar(sweeps as u64, "cage sweeps");
+    let (report, res) = crate::with_packing!(&mut packing, p => {
+        // a small cell (the quick systems) takes the widest skin it holds
+        let mut params = CageParams::new(sweeps);
+        params.skin = CAGE_SKIN.min(0.5 * crate::cages::max_skin(p));
+        let sampler = CageSampler::new(params)?;
+        let flags = crate::contacts::rattler_flags(p, None)?;
+        let report = sampler.run(p, &flags, &bar)?;
+        let res = StructureFactor {
+            binning: Binning::Log { per_decade: 20.0 },
+            max_memory: Some(4 << 30),
+            ..StructureFactor::default()
+        }
+        .compute(p, &Weights::Unit)?;
+        anyhow::Ok((report, res))
+    })?;
+    bar.finish_and_clear();
+    crate::output::write_json(&dir.join("cages.json"), &report)?;
+    let path = dir.join("sq_cages.csv");
+    res.write_csv(&path)?;
+    let curve = Curve::from(&res);
+    let fit = |auto: bool, name: &str| -> anyhow::Result<FitOutcome> {
+        let w = WindowArgs {
+            auto,
+            lambda: Some(s.lambda),
+            ..WindowArgs::default()
+        };
+        let r = fit_curve(&curve, &path, &w).map(|(r, _)| r);
+        if let Ok(r) = &r {
+            crate::output::write_json(&dir.join(format!("fit_{name}.json")), r)?;
+        }
+        Ok(FitOutcome::of(r))
+    };
+    Ok(Some(CageOutcome {
+        sweeps,
+        report,
+        fit: fit(false, "cages")?,
+        fit_auto: fit(true, "cages_auto")?,
+        wall_s: started.elapsed().as_secs_f64(),
+    }))
 }
 
 /// The finished systems, each once (the same system in two reduced rows is one curve in the
@@ -768,6 +930,14 @@ struct SystemLine {
     d_f_auto: Option<f64>,
     d_f_auto_err: Option<f64>,
     auto_refusal: Option<String>,
+    /// The cage stage: its sweeps, the rattlers' rms displacement, the window and automatic
+    /// fits of the sampled state (the `d_f_all`/`d_f_auto` columns are the jammed state's).
+    cage_sweeps: Option<usize>,
+    cage_rms_displacement: Option<f64>,
+    d_f_cages: Option<f64>,
+    d_f_cages_err: Option<f64>,
+    d_f_cages_auto: Option<f64>,
+    d_f_cages_auto_err: Option<f64>,
     /// Geometric mean of S_NR/S_all over the bins of the paper's window (1.5·2π/λ ≤ q ≤ 1),
     /// each S normalised by its own particle count: the "downwards shift" of the rattler-free
     /// curve, beside `n_nr_over_n`.
@@ -900,7 +1070,13 @@ fn write_tables(
                     d_f_auto: r.fit_auto.d_f,
                     d_f_auto_err: r.fit_auto.d_f_err,
                     auto_refusal: r.fit_auto.refusal.clone(),
-                    nr_shift: nr_shift(&out.join(r.system.name()), r.system.lambda),
+                    cage_sweeps: r.cages.as_ref().map(|c| c.sweeps),
+                    cage_rms_displacement: r.cages.as_ref().map(|c| c.report.rms_displacement),
+                    d_f_cages: r.cages.as_ref().and_then(|c| c.fit.d_f),
+                    d_f_cages_err: r.cages.as_ref().and_then(|c| c.fit.d_f_err),
+                    d_f_cages_auto: r.cages.as_ref().and_then(|c| c.fit_auto.d_f),
+                    d_f_cages_auto_err: r.cages.as_ref().and_then(|c| c.fit_auto.d_f_err),
+                    nr_shift: nr_shift(&out.join(r.system.name()), all_curve(r), r.system.lambda),
                     n_nr_over_n: Some(1.0 - r.row.phi_R),
                     ..SystemLine::default()
                 }
@@ -938,10 +1114,20 @@ fn write_tables(
     Ok(())
 }
 
+/// The table of the S(q) of all particles that the row's d_f comes from: that of the cage stage
+/// where there is one (the non-rattlers do not move in it, so `sq_nr.csv` serves both).
+fn all_curve(r: &SystemResult) -> &'static str {
+    if r.cages.is_some() {
+        "sq_cages.csv"
+    } else {
+        "sq_all.csv"
+    }
+}
+
 /// The geometric mean of `S_NR/S_all` over the bins both tables of `dir` share inside the
 /// paper's window 1.5·2π/λ ≤ q ≤ 1 (None when a table is missing or no bin is shared).
-fn nr_shift(dir: &Path, lambda: f64) -> Option<f64> {
-    let all = Curve::read_csv(&dir.join("sq_all.csv")).ok()?;
+fn nr_shift(dir: &Path, all: &str, lambda: f64) -> Option<f64> {
+    let all = Curve::read_csv(&dir.join(all)).ok()?;
     let nr = Curve::read_csv(&dir.join("sq_nr.csv")).ok()?;
     let (lo, hi) = (1.5 * std::f64::consts::TAU / lambda, 1.0);
     let logs: Vec<f64> = all
@@ -968,7 +1154,12 @@ fn figures(out: &Path, results: &[SystemResult]) -> anyhow::Result<()> {
         for which in ["all", "nr"] {
             let mut curves = Vec::new();
             for r in &mine {
-                let path = out.join(r.system.name()).join(format!("sq_{which}.csv"));
+                let file = if which == "all" {
+                    all_curve(r)
+                } else {
+                    "sq_nr.csv"
+                };
+                let path = out.join(r.system.name()).join(file);
                 let label = format!(
                     "β = {}, λ = {}, N = {}",
                     r.system.beta, r.system.lambda, r.row.N
@@ -994,7 +1185,7 @@ fn figures(out: &Path, results: &[SystemResult]) -> anyhow::Result<()> {
         // the paper collapses the S(q) of all particles (its Fig. 3)
         let files: Vec<PathBuf> = three
             .iter()
-            .map(|r| out.join(r.system.name()).join("sq_all.csv"))
+            .map(|r| out.join(r.system.name()).join(all_curve(r)))
             .collect();
         let label = three
             .iter()
