@@ -3,7 +3,8 @@
 # rattlers sampled over their cages, the backbone frozen), each K from the same jammed state, with
 # the wall time of the sampling. K = 0 is the jammed state as the minimiser left it.
 # Usage: scripts/cage_sampling.sh [STATE...]   each STATE is NAME:FILE:LAMBDA
-#   (env: SWEEPS, SKIN, SEED, POWERJAM_BIN). Without STATE: the 3d β = 2.75, λ = 100 packing of
+#   (env: SWEEPS, SKIN (default: the command's, 4 σ or what the cell holds), SEED,
+#   POWERJAM_BIN). Without STATE: the 3d β = 2.75, λ = 100 packing of
 #   scripts/cell_size_df.sh (one large sphere, seed 1; that script makes it when it is missing).
 # Appends to docs/results/cage_sampling.csv (resumable: a NAME,K row already there is skipped) and
 # draws docs/results/cage_sampling.png (d_f against K, one line per state).
@@ -12,7 +13,7 @@ cd "$(dirname "$0")/.."
 if [ -z "${POWERJAM_BIN:-}" ]; then cargo build --release --quiet; fi
 P=${POWERJAM_BIN:-$PWD/target/release/powerjam}
 SWEEPS=${SWEEPS:-"0 100 300 1000 3000"}
-SKIN=${SKIN:-4}
+SKIN=${SKIN:-}
 SEED=${SEED:-1}
 if [ $# -eq 0 ]; then
   f=target/cell_size_df/b2.75-l100/nbig1/jam/final.data
@@ -28,22 +29,23 @@ for spec in "$@"; do
   w=target/cage_sampling/$name
   mkdir -p "$w"
   for k in $SWEEPS; do
-    grep -q "^$name,.*,$k,$SKIN," "$CSV" && continue
+    grep -q "^$name,[^,]*,[^,]*,[^,]*,$k," "$CSV" && continue
     if [ "$k" = 0 ]; then
-      state=$file; wall=0; rms=0; acc=
+      state=$file; wall=0; rms=0; acc=; skin=
     else
       state=$w/cages-$k.data
       t0=$(date +%s.%N)
-      "$P" cages "$file" --sweeps "$k" --skin "$SKIN" --seed "$SEED" -o "$state" --report "$w/cages-$k.json" > /dev/null
+      "$P" cages "$file" --sweeps "$k" ${SKIN:+--skin "$SKIN"} --seed "$SEED" -o "$state" --report "$w/cages-$k.json" > /dev/null
       wall=$(echo "$(date +%s.%N) - $t0" | bc)
       rms=$(python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['rms_displacement'])" "$w/cages-$k.json")
       acc=$(python3 -c "import json,sys; r=json.load(open(sys.argv[1])); print(r['accepted']/max(r['trials'],1))" "$w/cages-$k.json")
+      skin=$(python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['skin'])" "$w/cages-$k.json")
     fi
     "$P" sq "$state" --bins-per-decade 20 -o "$w/sq-$k.csv" > /dev/null
     "$P" fit "$w/sq-$k.csv" --lambda "$lambda" --json > "$w/fit-$k.json"
     n=$(sed -n 's/^\([0-9]*\) atoms$/\1/p' "$state" | head -1)
     ratt=$("$P" rattlers "$file" --json | python3 -c "import json,sys; r=json.load(sys.stdin); print(r['rattlers'])")
-    python3 - "$w/fit-$k.json" "$name" "$lambda" "$n" "$ratt" "$k" "$SKIN" "$wall" "$rms" "$acc" >> "$CSV" <<'PY'
+    python3 - "$w/fit-$k.json" "$name" "$lambda" "$n" "$ratt" "$k" "$skin" "$wall" "$rms" "$acc" >> "$CSV" <<'PY'
 import json, sys
 f = json.load(open(sys.argv[1]))
 print(",".join(sys.argv[2:11] + [str(f[k]) for k in ("d_f", "uncertainty", "q_min", "q_max")]))

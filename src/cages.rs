@@ -113,6 +113,9 @@ pub struct CollectionSteps {
 pub struct CageReport {
     pub sweeps: usize,
     pub adapt_sweeps: usize,
+    /// The overlap list's skin (absent, 0, in reports written before it was recorded).
+    #[serde(default)]
+    pub skin: f64,
     /// Rattlers moved by the sampling (every other particle stays bit for bit).
     pub rattlers: usize,
     /// Rattlers that started overlapping something.
@@ -313,6 +316,7 @@ impl CageSampler {
         Ok(CageReport {
             sweeps: p.sweeps,
             adapt_sweeps: p.adapt_sweeps,
+            skin: p.skin,
             rattlers: movers.len(),
             overlapping_at_start,
             overlapping_at_end,
@@ -328,6 +332,16 @@ impl CageSampler {
         })
     }
 }
+
+/// The skin [`CageParams::new`]'s callers use by default: 4 σ (wide enough that the list is
+/// rebuilt every few sweeps, docs/BENCHMARKS.md, "Cage sampling against its cost"), or half the
+/// widest the cell holds where that is less.
+pub fn default_skin<const D: usize>(packing: &Packing<D>) -> f64 {
+    DEFAULT_SKIN.min(0.5 * max_skin(packing))
+}
+
+/// The skin of a cell wide enough for it.
+pub const DEFAULT_SKIN: f64 = 4.0;
 
 /// The largest skin the overlap list of `packing` allows (the list needs `D_max + skin` below half
 /// the cell's smallest perpendicular width; 0 or less when even the particles do not fit).

@@ -76,14 +76,42 @@ fn jam(dir: &Path, dim: usize, n: &str, phi0: &str, route: &[&str]) -> serde_jso
 }
 
 fn lammps_judges<const D: usize>(n: &str, phi0: &str, route: &[&str]) {
+    lammps_judges_state::<D>(n, phi0, route, None);
+}
+
+/// Jams by `route` and has LAMMPS judge the final state, or (`cage_sweeps`) that state after
+/// `powerjam cages`: the rattlers sampled over their cages, which must leave the stresses and
+/// the force balance as they were, every non-rattler where it was, and every rattler without a
+/// contact, so with no force at all by LAMMPS's own neighbor search.
+fn lammps_judges_state<const D: usize>(
+    n: &str,
+    phi0: &str,
+    route: &[&str],
+    cage_sweeps: Option<&str>,
+) {
     let lmp = dem_common::lmp2021();
     let dir = tempfile::tempdir().unwrap();
     let summary = jam(dir.path(), D, n, phi0, route);
     assert_eq!(summary["halted"], true, "{summary}");
-    let fin = read_data_dim::<D>(&dir.path().join("jam/final.data")).unwrap();
+    let jammed = read_data_dim::<D>(&dir.path().join("jam/final.data")).unwrap();
+    let judged = match cage_sweeps {
+        None => dir.path().join("jam/final.data"),
+        Some(k) => {
+            let out = dir.path().join("cages.data");
+            let (src, dst) = (
+                dir.path().join("jam/final.data").display().to_string(),
+                out.display().to_string(),
+            );
+            let report = powerjam(&["cages", &src, "--sweeps", k, "-o", &dst, "--json"]);
+            assert!(report["accepted"].as_u64().unwrap() > 0, "{report}");
+            out
+        }
+    };
+    let fin = read_data_dim::<D>(&judged).unwrap();
+    let rattler = powerjam::contacts::rattler_flags(&jammed, None).unwrap();
     let judge = dir.path().join("lammps");
     std::fs::create_dir_all(&judge).unwrap();
-    std::fs::copy(dir.path().join("jam/final.data"), judge.join("in.data")).unwrap();
+    std::fs::copy(&judged, judge.join("in.data")).unwrap();
     let (d_min, d_max) = fin
         .diameters
         .iter()
@@ -120,14 +148,35 @@ fn lammps_judges<const D: usize>(n: &str, phi0: &str, route: &[&str]) {
             TOL_P * PA
         );
     }
-    // and it is the tensor the minimiser reported, to round-off
+    // and it is the tensor the minimiser reported, to round-off (after the cage sampling, to
+    // what the rattlers' contacts carried: at most tol_f p_a D^(d-1) each)
+    let slack = if cage_sweeps.is_some() { 1e-4 } else { 1e-9 };
     let native = summary["pressure"].as_array().unwrap();
     for (&(k, name), q) in slots.iter().zip(native) {
         let q = q.as_f64().unwrap();
         assert!(
-            (p[k] - q).abs() < 1e-9 * PA,
+            (p[k] - q).abs() < slack * PA,
             "P{name}: LAMMPS {} against the minimiser's {q}",
             p[k]
+        );
+    }
+    if cage_sweeps.is_some() {
+        let mut moved = 0;
+        for i in 0..fin.len() {
+            assert_eq!(fin.ids[i], jammed.ids[i]);
+            let dr = fin
+                .cell
+                .minimum_image(&(fin.positions[i] - jammed.positions[i]))
+                .norm();
+            if rattler[i] {
+                moved += usize::from(dr > 0.0);
+            } else {
+                assert_eq!(dr, 0.0, "non-rattler {} moved by {dr}", fin.ids[i]);
+            }
+        }
+        assert!(
+            moved * 2 > rattler.iter().filter(|&&r| r).count(),
+            "only {moved} rattlers moved"
         );
     }
 
@@ -143,6 +192,15 @@ fn lammps_judges<const D: usize>(n: &str, phi0: &str, route: &[&str]) {
             assert_eq!(row[cz], 0.0, "atom {id}: a 2d force with a z component");
         }
         let force = (row[cx].powi(2) + row[cy].powi(2) + row[cz].powi(2)).sqrt();
+        if cage_sweeps.is_some() {
+            let i = jammed.ids.iter().position(|&x| x == id).unwrap();
+            if rattler[i] {
+                assert_eq!(
+                    force, 0.0,
+                    "rattler {id} overlaps something after the sampling"
+                );
+            }
+        }
         let r = force / (PA * row[cd].powi(D as i32 - 1));
         if r > worst.1 {
             worst = (id, r);
@@ -164,6 +222,9 @@ fn lammps_judges<const D: usize>(n: &str, phi0: &str, route: &[&str]) {
     // is a near-cancellation of a dozen such forces, so the bound is absolute:
     // 20 k_n ε L / p_a ≈ 10⁻⁹ for L ≈ 30, p_a = 10⁻⁴ (a missed contact would be ≳ 10⁻²).
     let own = summary["residual"].as_f64().unwrap();
+    if cage_sweeps.is_some() {
+        return;
+    }
     assert!(
         (worst.1 - own).abs() < 1e-9,
         "worst residual: LAMMPS {} against the minimiser's {own}",
@@ -201,4 +262,15 @@ fn lammps_finds_hybrid_spheres_at_the_target_stress_and_in_force_balance() {
 #[test]
 fn lammps_finds_minimized_spheres_at_the_target_stress_and_in_force_balance() {
     lammps_judges::<3>("250", "0.3", &["--protocol", "minimize"]);
+}
+
+/// The cage-sampled state of a minimised packing, judged as the packing itself is.
+#[test]
+fn lammps_finds_the_cage_sampled_spheres_at_the_jammed_stress_with_force_free_rattlers() {
+    lammps_judges_state::<3>("250", "0.3", &["--protocol", "minimize"], Some("300"));
+}
+
+#[test]
+fn lammps_finds_the_cage_sampled_disks_at_the_jammed_stress_with_force_free_rattlers() {
+    lammps_judges_state::<2>("300", "0.4", &["--protocol", "minimize"], Some("300"));
 }

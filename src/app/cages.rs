@@ -28,9 +28,10 @@ pub struct Args {
     /// Sweeps during which the step widths adapt (default a tenth, at most 100).
     #[arg(long)]
     pub adapt_sweeps: Option<usize>,
-    /// Verlet skin of the overlap list (σ units); each trial is at most a quarter of it.
-    #[arg(long, default_value_t = 1.0)]
-    pub skin: f64,
+    /// Verlet skin of the overlap list (σ units); each trial is at most a quarter of it
+    /// (default 4, or half the widest the cell holds where that is less).
+    #[arg(long)]
+    pub skin: Option<f64>,
     /// Seed of the moves.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -51,14 +52,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(a) = args.adapt_sweeps {
         params.adapt_sweeps = a;
     }
-    params.skin = args.skin;
     params.seed = args.seed;
-    let sampler = CageSampler::new(params)?;
     let from_column = rattler_column(&loaded.extra)?;
     let mut packing = loaded.packing;
     let column = from_column.as_ref().map(|c| &c.1);
-    let report = crate::with_packing!(&mut packing, p => sample(p, &sampler, &args, column))
-        .with_context(|| format!("{}", loaded.source.display()))?;
+    let report = crate::with_packing!(&mut packing, p => {
+        params.skin = args.skin.unwrap_or_else(|| crate::cages::default_skin(p));
+        sample(p, &CageSampler::new(params)?, &args, column)
+    })
+    .with_context(|| format!("{}", loaded.source.display()))?;
     if let Some(path) = &args.report {
         crate::output::write_json(path, &report)?;
     }
@@ -66,10 +68,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         crate::app::print_json(&report)?;
     } else {
         println!(
-            "{} rattlers, {} sweeps ({} adapting): acceptance {:.3}, rms displacement {:.3}, {} list builds",
+            "{} rattlers, {} sweeps ({} adapting, skin {}): acceptance {:.3}, rms displacement {:.3}, {} list builds",
             report.rattlers,
             report.sweeps,
             report.adapt_sweeps,
+            report.skin,
             report.accepted as f64 / (report.trials.max(1)) as f64,
             report.rms_displacement,
             report.list_builds

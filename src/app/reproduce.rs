@@ -458,10 +458,6 @@ impl FitOutcome {
 /// Sweeps of the cage stage by default (docs/BENCHMARKS.md, "Cage sampling against its cost").
 pub const DEFAULT_CAGE_SWEEPS: usize = 2000;
 
-/// Skin of the cage stage's overlap list: wide enough that the list is rebuilt every few sweeps
-/// (docs/BENCHMARKS.md, "Cage sampling against its cost").
-const CAGE_SKIN: f64 = 4.0;
-
 /// The cage stage of a system: its rattlers sampled over their cages, and the S(q) of all
 /// particles of that state fitted as the jammed state's is.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -802,9 +798,8 @@ fn cage_stage(
     let mut packing = particles.packing;
     let bar = crate::progress::bar(sweeps as u64, "cage sweeps");
     let (report, res) = crate::with_packing!(&mut packing, p => {
-        // a small cell (the quick systems) takes the widest skin it holds
         let mut params = CageParams::new(sweeps);
-        params.skin = CAGE_SKIN.min(0.5 * crate::cages::max_skin(p));
+        params.skin = crate::cages::default_skin(p);
         let sampler = CageSampler::new(params)?;
         let flags = crate::contacts::rattler_flags(p, None)?;
         let report = sampler.run(p, &flags, &bar)?;
