@@ -84,6 +84,13 @@ fn jam_and_judge<const D: usize>(n: &str, phi0: &str, rho_range: (f64, f64)) {
     let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(summary["halted"], true, "{summary}");
     assert!(summary["evaluations"].as_u64().unwrap() > 0);
+    // the skin the run ended with lies where it may adapt, between --skin and --skin-max
+    let skin = summary["final_skin"].as_f64().unwrap();
+    let (lo, hi) = (
+        summary["minimize"]["skin"].as_f64().unwrap(),
+        summary["minimize"]["skin_max"].as_f64().unwrap(),
+    );
+    assert!(skin >= lo && skin <= hi.max(lo), "{summary}");
     judge::<D>(&dir.path().join("jam/final.data"), rho_range);
 }
 

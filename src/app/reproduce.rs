@@ -584,7 +584,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 );
                 let c = cage_stage(s, &dir, args.cage_sweeps, &tag)?;
                 let protocol = jam_protocol(&dir);
-                let r = r.with_cages(c, &protocol);
+                let replaced = r.cages.as_ref().map_or(0.0, |c| c.wall_s);
+                let mut r = r.with_cages(c, &protocol);
+                // the row's wall time is the jam's and the analysis': now this stage's, in
+                // place of the one it replaces
+                let stage = r.cages.as_ref().map_or(0.0, |c| c.wall_s);
+                r.row.wall_s = r.row.wall_s.map(|w| w + stage - replaced);
                 crate::output::write_json(&done, &r)?;
                 (r, true)
             }

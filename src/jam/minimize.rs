@@ -196,6 +196,7 @@ fn finish<const D: usize>(
     s.residual = Some(row.residual);
     s.minimize = Some(params);
     s.minimize_timing = Some(out.timing);
+    s.final_skin = Some(out.final_skin);
     s.capped_steps = Some(out.capped_steps);
     s.backtracks = Some(out.backtracks);
     Ok(s)

@@ -315,6 +315,9 @@ pub struct Summary {
     /// Where the minimiser's wall time went: forces, neighbor lists, L-BFGS vectors (minimize).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub minimize_timing: Option<MinimizeTiming>,
+    /// The neighbor list's skin at the end, where it adapted from `minimize.skin` (minimize).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub final_skin: Option<f64>,
     /// Iterations whose step a cap shortened, and rejected line-search trials (minimize).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub capped_steps: Option<u64>,
@@ -359,6 +362,7 @@ impl Summary {
             residual: None,
             minimize: None,
             minimize_timing: None,
+            final_skin: None,
             capped_steps: None,
             backtracks: None,
             dynamics: None,

@@ -903,6 +903,7 @@ impl<const D: usize> Minimizer<D> {
             neighbor_builds: self.st.builds,
             capped_steps: self.st.capped,
             backtracks: self.st.backtracks,
+            final_skin: self.st.skin,
             final_row: self.st.thermo.last().cloned().unwrap_or_else(|| self.row()),
             wall,
             timing,

@@ -315,6 +315,8 @@ pub struct MinimizeSummary {
     pub capped_steps: u64,
     /// Evaluations spent on backtracking (rejected line-search trials).
     pub backtracks: u64,
+    /// The neighbor list's skin at the end (it adapts between `skin` and `skin_max`).
+    pub final_skin: f64,
     pub final_row: MinimizeRow,
     /// Wall time of this process's part of the run, in seconds.
     pub wall: f64,
