@@ -347,7 +347,7 @@ pub const DEFAULT_SKIN: f64 = 4.0;
 /// the cell's smallest perpendicular width; 0 or less when even the particles do not fit).
 pub fn max_skin<const D: usize>(packing: &Packing<D>) -> f64 {
     let dmax = packing.diameters.iter().cloned().fold(0.0, f64::max);
-    packing.cell.min_image_radius() - dmax
+    crate::neighbor::widest_skin(&packing.cell, dmax)
 }
 
 /// The full neighbour list (each pair under both members) with each entry's image shift.

@@ -339,7 +339,7 @@ impl<const D: usize> NeighborList<D> {
         check_settings(n, &settings)?;
         let dmin = diameters.iter().cloned().fold(f64::INFINITY, f64::min);
         let dmax = diameters.iter().cloned().fold(0.0, f64::max);
-        check_cell_fits(cell, n, dmax + settings.skin)?;
+        check_cell_fits(cell, n, dmax, settings.skin)?;
         let collections = if n == 0 {
             Collections { upper: vec![1.0] }
         } else {
@@ -541,14 +541,21 @@ fn check_settings(n: usize, settings: &NeighborSettings) -> Result<()> {
     Ok(())
 }
 
-/// The ±1 stencil finds every partner only while the largest cut-off stays below half the
-/// smallest perpendicular width (beyond it a pair would have two images in range).
-fn check_cell_fits<const D: usize>(cell: &Cell<D>, n: usize, reach: f64) -> Result<()> {
-    if n > 0 && reach >= cell.min_image_radius() {
+/// The widest skin a list of particles up to `dmax` across can have in `cell`: the ±1 stencil
+/// finds every partner only while the largest cut-off `dmax + skin` stays below half the
+/// smallest perpendicular width (beyond it a pair would have two images in range). Zero or
+/// less when the particles themselves do not fit.
+pub fn widest_skin<const D: usize>(cell: &Cell<D>, dmax: f64) -> f64 {
+    cell.min_image_radius() - dmax
+}
+
+fn check_cell_fits<const D: usize>(cell: &Cell<D>, n: usize, dmax: f64, skin: f64) -> Result<()> {
+    if n > 0 && skin >= widest_skin(cell, dmax) {
         return Err(Error::Geometry(format!(
             "the cell is too small for its largest particle: the largest cut-off D_max + skin = \
-             {reach:.6} must stay below half the smallest perpendicular cell width ({:.6}); \
+             {:.6} must stay below half the smallest perpendicular cell width ({:.6}); \
              replicate the cell or use fewer large particles",
+            dmax + skin,
             cell.min_image_radius()
         )));
     }

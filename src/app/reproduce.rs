@@ -43,6 +43,7 @@ use crate::contacts::Analysis;
 use crate::fractal::Curve;
 use crate::jam::{JamRun, Method};
 use crate::lammps::particles::{read_particles, ReadOptions};
+use crate::packing::AnyPacking;
 use crate::psd::{default_n_big, PowerLaw};
 use crate::sq::{Binning, StructureFactor, Weights};
 
@@ -582,7 +583,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                     "{tag}: done earlier; the cage stage ({} sweeps) is new",
                     args.cage_sweeps
                 );
-                let c = cage_stage(s, &dir, args.cage_sweeps, &tag)?;
+                let c = if args.cage_sweeps == 0 {
+                    None
+                } else {
+                    let (packing, rattlers) = jammed_state(&dir)?;
+                    cage_stage(s, &dir, args.cage_sweeps, &tag, packing, &rattlers)?
+                };
                 let protocol = jam_protocol(&dir);
                 let replaced = r.cages.as_ref().map_or(0.0, |c| c.wall_s);
                 let mut r = r.with_cages(c, &protocol);
@@ -730,7 +736,14 @@ fn run_system(
     let fit_auto = fit(0, &auto, "auto")?;
     let stats = &analysis.stats;
     let volume = crate::with_packing!(&particles.packing, p => p.cell.volume());
-    let cages = cage_stage(s, dir, cage_sweeps, tag)?;
+    let cages = cage_stage(
+        s,
+        dir,
+        cage_sweeps,
+        tag,
+        particles.packing,
+        analysis.rattlers.flags(),
+    )?;
     let row = TableRow {
         d: s.d,
         beta: s.beta,
@@ -786,28 +799,36 @@ fn jam_protocol(dir: &Path) -> String {
     }
 }
 
-/// The cage stage ([`CageOutcome`]) on `dir/jam/final.data`: writes `cages.json`,
-/// `sq_cages.csv`, `fit_cages.json` and `fit_cages_auto.json` (None for 0 sweeps).
+/// The jammed state of a finished system, `dir/jam/final.data`, with its rattler flags (for a
+/// cage stage added to a system an earlier run finished).
+fn jammed_state(dir: &Path) -> anyhow::Result<(AnyPacking, Vec<bool>)> {
+    let packing = read_particles(&dir.join("jam/final.data"), &ReadOptions::default())?.packing;
+    let flags = crate::with_packing!(&packing, p => crate::contacts::rattler_flags(p, None))?;
+    Ok((packing, flags))
+}
+
+/// The cage stage ([`CageOutcome`]) on the jammed state `packing` with its rattler flags:
+/// writes `cages.json`, `sq_cages.csv`, `fit_cages.json` and `fit_cages_auto.json` in `dir`
+/// (None for 0 sweeps).
 fn cage_stage(
     s: &System,
     dir: &Path,
     sweeps: usize,
     tag: &str,
+    mut packing: AnyPacking,
+    rattlers: &[bool],
 ) -> anyhow::Result<Option<CageOutcome>> {
     if sweeps == 0 {
         return Ok(None);
     }
     let started = Instant::now();
     eprintln!("{tag}: cage stage ({sweeps} sweeps), S(q), fits");
-    let particles = read_particles(&dir.join("jam/final.data"), &ReadOptions::default())?;
-    let mut packing = particles.packing;
     let bar = crate::progress::bar(sweeps as u64, "cage sweeps");
     let (report, res) = crate::with_packing!(&mut packing, p => {
         let mut params = CageParams::new(sweeps);
         params.skin = crate::cages::default_skin(p);
         let sampler = CageSampler::new(params)?;
-        let flags = crate::contacts::rattler_flags(p, None)?;
-        let report = sampler.run(p, &flags, &bar)?;
+        let report = sampler.run(p, rattlers, &bar)?;
         let res = StructureFactor {
             binning: Binning::Log { per_decade: 20.0 },
             max_memory: Some(4 << 30),
@@ -1362,10 +1383,9 @@ mod tests {
         .unwrap();
         write_tables(dir.path(), &[], &plan, 40_000).unwrap();
         // the expected row is the one the folder holds, whatever jam or stage made it
-        let kept_row: serde_json::Value = serde_json::from_str(
-            &std::fs::read_to_string(kept.join("system.json")).unwrap(),
-        )
-        .unwrap();
+        let kept_row: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(kept.join("system.json")).unwrap())
+                .unwrap();
         let kept_row = &kept_row["row"];
         let mut table = csv::Reader::from_path(dir.path().join("table1.csv")).unwrap();
         let done: Vec<csv::StringRecord> = table

@@ -272,7 +272,7 @@ impl<const D: usize> Minimizer<D> {
             .ok_or_else(|| Error::Geometry("singular cell strain".into()))?;
         self.st.skin = self
             .skin_control()
-            .fit(self.st.skin, self.dmax, cell.min_image_radius());
+            .fit(self.st.skin, crate::neighbor::widest_skin(&cell, self.dmax));
         self.st.built_at = self.st.evaluations;
         let settings = NeighborSettings {
             skin: self.st.skin,

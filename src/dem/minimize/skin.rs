@@ -64,11 +64,11 @@ impl SkinControl {
         (skin > self.floor && lifetime >= SHRINK_AFTER).then(|| (skin / FACTOR).max(self.floor))
     }
 
-    /// `skin` held to what a cell of half smallest width `radius` allows around particles of
-    /// largest diameter `dmax` (never below the floor: a cell too small for that is the list's
-    /// own error to report).
-    pub fn fit(&self, skin: f64, dmax: f64, radius: f64) -> f64 {
-        skin.min(ROOM_SHARE * (radius - dmax)).max(self.floor)
+    /// `skin` held to a share of the widest skin the cell allows (`widest`, from
+    /// [`crate::neighbor::widest_skin`]), never below the floor: a cell too small for that is
+    /// the list's own error to report.
+    pub fn fit(&self, skin: f64, widest: f64) -> f64 {
+        skin.min(ROOM_SHARE * widest).max(self.floor)
     }
 }
 
@@ -116,8 +116,8 @@ mod tests {
     fn the_cell_caps_the_skin_but_never_below_the_floor() {
         let c = SkinControl::new(0.3, 3.0);
         // room: half width 12 less D_max 10 = 2, of which 90 % may be skin
-        assert!((c.fit(3.0, 10.0, 12.0) - 1.8).abs() < 1e-12);
-        assert_eq!(c.fit(1.0, 10.0, 12.0), 1.0);
-        assert_eq!(c.fit(3.0, 10.0, 10.1), 0.3);
+        assert!((c.fit(3.0, 2.0) - 1.8).abs() < 1e-12);
+        assert_eq!(c.fit(1.0, 2.0), 1.0);
+        assert_eq!(c.fit(3.0, 0.1), 0.3);
     }
 }
