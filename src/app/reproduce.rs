@@ -481,7 +481,8 @@ pub struct SystemResult {
     pub residual: f64,
     pub z_nr: f64,
     /// The fits of the jammed state as the minimiser left it (the rattlers where it quenched
-    /// them); `row.d_f` is that of the cage stage where there is one.
+    /// them); `row.d_f` is that of the cage stage where it stands for the row
+    /// ([`SystemResult::row_cages`]).
     pub fit_all: FitOutcome,
     pub fit_nr: FitOutcome,
     pub fit_auto: FitOutcome,
@@ -491,23 +492,37 @@ pub struct SystemResult {
 }
 
 impl SystemResult {
-    /// Sets the cage stage and the row's d_f and protocol from it (d_f empty where its automatic
-    /// search finds no fractal regime, as for the jammed state).
+    /// The cage stage whose state stands for the row: in 3d only. There the minimiser leaves
+    /// the rattlers where the compression swept them, and the paper's dynamics spreads them
+    /// over their pores (the route test, docs/REPRODUCTION.md); the stage gives them that
+    /// arrangement. In 2d the minimiser's states already have the paper protocol's S(q) and d_f
+    /// (the equivalence study at β = 2.5, λ = 32, docs/BENCHMARKS.md), and the stage moves d_f
+    /// away from Table 1 (β = 2.1, λ = 300: 1.00 → 1.13 against 0.97), so a 2d row keeps its
+    /// jammed state and the stage's fits are reported beside it in `systems.csv`.
+    fn row_cages(&self) -> Option<&CageOutcome> {
+        self.cages.as_ref().filter(|_| self.system.d == 3)
+    }
+
+    /// Sets the cage stage and, from [`Self::row_cages`], the row's d_f and protocol (d_f
+    /// empty where the automatic search finds no fractal regime in the state that stands for
+    /// the row).
     fn with_cages(mut self, c: Option<CageOutcome>, protocol: &str) -> Self {
-        let (fit, auto) = match &c {
-            Some(c) => (&c.fit, &c.fit_auto),
-            None => (&self.fit_all, &self.fit_auto),
-        };
-        (self.row.d_f, self.row.d_f_err) = if auto.d_f.is_some() {
-            (fit.d_f, fit.d_f_err)
-        } else {
-            (None, None)
-        };
-        self.row.protocol = match &c {
-            Some(c) => format!("{protocol} + cages {}", c.sweeps),
-            None => protocol.to_string(),
-        };
         self.cages = c;
+        let (d_f, protocol) = match self.row_cages() {
+            Some(c) => (
+                c.fit_auto.d_f.and(c.fit.d_f).zip(c.fit.d_f_err),
+                format!("{protocol} + cages {}", c.sweeps),
+            ),
+            None => (
+                self.fit_auto
+                    .d_f
+                    .and(self.fit_all.d_f)
+                    .zip(self.fit_all.d_f_err),
+                protocol.to_string(),
+            ),
+        };
+        (self.row.d_f, self.row.d_f_err) = d_f.unzip();
+        self.row.protocol = protocol;
         self
     }
 }
@@ -996,7 +1011,11 @@ fn finished(out: &Path, s: &System) -> anyhow::Result<Option<SystemResult>> {
         serde_json::from_str(&text).with_context(|| format!("{}", done.display()))?;
     // two rows of Table 1 reduced to the same system share its folder, not their paper values
     r.system.paper = s.paper;
-    Ok(Some(r))
+    // the row from the stored fits, so that it follows the rule of this binary
+    let cages = r.cages.take();
+    Ok(Some(
+        r.with_cages(cages, &jam_protocol(&out.join(s.name()))),
+    ))
 }
 
 /// A system of the plan or the row it could not hold.
@@ -1136,9 +1155,10 @@ fn write_tables(
 }
 
 /// The table of the S(q) of all particles that the row's d_f comes from: that of the cage stage
-/// where there is one (the non-rattlers do not move in it, so `sq_nr.csv` serves both).
+/// where it stands for the row ([`SystemResult::row_cages`]; the non-rattlers do not move in
+/// it, so `sq_nr.csv` serves both).
 fn all_curve(r: &SystemResult) -> &'static str {
-    if r.cages.is_some() {
+    if r.row_cages().is_some() {
         "sq_cages.csv"
     } else {
         "sq_all.csv"
@@ -1343,6 +1363,52 @@ mod tests {
         // only 3d β = 3.3 λ = 32 at L = 5.4 λσ (232,797 in the paper)
         assert_eq!(raised.len(), 1, "{raised:?}");
         assert_eq!((raised[0].0, raised[0].1), (3, 32.0));
+    }
+
+    /// The cage-sampled state stands for a 3d row and not for a 2d one, whose stage is only
+    /// reported; either way d_f is empty where the automatic search of that state refuses.
+    #[test]
+    fn the_cage_stage_stands_for_3d_rows_only() {
+        // a stored system with a cage stage (the schema, not its numbers, is what is used)
+        let kept = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("docs/reproduction/3d-beta3.3-lambda32-n23123/system.json");
+        let mut r: SystemResult =
+            serde_json::from_str(&std::fs::read_to_string(kept).unwrap()).unwrap();
+        let fit = |d_f: Option<f64>| FitOutcome {
+            d_f,
+            d_f_err: d_f.map(|_| 0.05),
+            q_min: d_f.map(|_| 0.1),
+            q_max: d_f.map(|_| 1.0),
+            refusal: d_f.is_none().then(|| "no fractal regime".into()),
+        };
+        (r.fit_all, r.fit_auto) = (fit(Some(1.0)), fit(Some(1.1)));
+        let mut c = r.cages.take().expect("the stored system has a cage stage");
+        (c.fit, c.fit_auto) = (fit(Some(2.0)), fit(Some(2.1)));
+        for (d, d_f, protocol, curve) in [
+            (3, 2.0, "minimize + cages 2000", "sq_cages.csv"),
+            (2, 1.0, "minimize", "sq_all.csv"),
+        ] {
+            r.system.d = d;
+            let row = r.clone().with_cages(Some(c.clone()), "minimize");
+            assert_eq!(row.row.d_f, Some(d_f), "{d}d");
+            assert_eq!(row.row.d_f_err, Some(0.05), "{d}d");
+            assert_eq!(row.row.protocol, protocol, "{d}d");
+            assert_eq!(all_curve(&row), curve, "{d}d");
+            // the stage is kept either way, for systems.csv
+            assert_eq!(row.cages.as_ref().map(|c| c.sweeps), Some(2000));
+        }
+        // the refusal of the state that stands for the row empties d_f
+        let mut refused = c.clone();
+        refused.fit_auto = fit(None);
+        r.system.d = 3;
+        assert_eq!(
+            r.clone().with_cages(Some(refused.clone()), "m").row.d_f,
+            None
+        );
+        r.system.d = 2;
+        assert_eq!(r.clone().with_cages(Some(refused), "m").row.d_f, Some(1.0));
+        r.fit_auto = fit(None);
+        assert_eq!(r.with_cages(Some(c), "m").row.d_f, None);
     }
 
     /// Before any system has finished, the tables already hold every row of the plan: the
