@@ -495,10 +495,10 @@ impl SystemResult {
     /// The cage stage whose state stands for the row: in 3d only. There the minimiser leaves
     /// the rattlers where the compression swept them, and the paper's dynamics spreads them
     /// over their pores (the route test, docs/REPRODUCTION.md); the stage gives them that
-    /// arrangement. In 2d the minimiser's states already have the paper protocol's S(q) and d_f
-    /// (the equivalence study at β = 2.5, λ = 32, docs/BENCHMARKS.md), and the stage moves d_f
-    /// away from Table 1 (β = 2.1, λ = 300: 1.00 → 1.13 against 0.97), so a 2d row keeps its
-    /// jammed state and the stage's fits are reported beside it in `systems.csv`.
+    /// arrangement. In 2d the minimiser's d_f agrees with the paper protocol's within the
+    /// ensemble errors (the equivalence study at β = 2.5, λ = 32, docs/BENCHMARKS.md), and the
+    /// stage moves d_f away from Table 1 (β = 2.1, λ = 300: 1.00 → 1.13 against 0.97), so a 2d
+    /// row keeps its jammed state and the stage's fits are reported beside it in `systems.csv`.
     fn row_cages(&self) -> Option<&CageOutcome> {
         self.cages.as_ref().filter(|_| self.system.d == 3)
     }
