@@ -508,19 +508,15 @@ impl SystemResult {
     /// the row).
     fn with_cages(mut self, c: Option<CageOutcome>, protocol: &str) -> Self {
         self.cages = c;
-        let (d_f, protocol) = match self.row_cages() {
+        let (fit, auto, protocol) = match self.row_cages() {
             Some(c) => (
-                c.fit_auto.d_f.and(c.fit.d_f).zip(c.fit.d_f_err),
+                &c.fit,
+                &c.fit_auto,
                 format!("{protocol} + cages {}", c.sweeps),
             ),
-            None => (
-                self.fit_auto
-                    .d_f
-                    .and(self.fit_all.d_f)
-                    .zip(self.fit_all.d_f_err),
-                protocol.to_string(),
-            ),
+            None => (&self.fit_all, &self.fit_auto, protocol.to_string()),
         };
+        let d_f = auto.d_f.and(fit.d_f).zip(fit.d_f_err);
         (self.row.d_f, self.row.d_f_err) = d_f.unzip();
         self.row.protocol = protocol;
         self
