@@ -481,34 +481,27 @@ pub struct SystemResult {
     pub residual: f64,
     pub z_nr: f64,
     /// The fits of the jammed state as the minimiser left it (the rattlers where it quenched
-    /// them); `row.d_f` is that of the cage stage where it stands for the row
-    /// ([`SystemResult::row_cages`]).
+    /// them); `row.d_f` is that of the cage stage where there is one.
     pub fit_all: FitOutcome,
     pub fit_nr: FitOutcome,
     pub fit_auto: FitOutcome,
-    /// Absent in systems finished before the stage existed, and with --cage-sweeps 0.
+    /// The cage stage; where there is one, its state stands for the row. The minimiser leaves
+    /// the rattlers where the compression swept them, and the paper's dynamics spreads them
+    /// over their pores; the stage gives them the arrangement the dynamics converges to. The
+    /// route tests of docs/REPRODUCTION.md measured this in both dimensions: the dynamics, then
+    /// the minimiser, moves d_f from the minimiser's value to the stage's (3d β = 2.75,
+    /// λ = 100; 2d β = 2.1, λ = 300). Absent in systems finished before the stage existed, and
+    /// with --cage-sweeps 0.
     #[serde(default)]
     pub cages: Option<CageOutcome>,
 }
 
 impl SystemResult {
-    /// The cage stage whose state stands for the row: in 3d only. There the minimiser leaves
-    /// the rattlers where the compression swept them, and the paper's dynamics spreads them
-    /// over their pores (the route test, docs/REPRODUCTION.md); the stage gives them that
-    /// arrangement. In 2d the minimiser's d_f agrees with the paper protocol's within the
-    /// ensemble errors (the equivalence study at β = 2.5, λ = 32, docs/BENCHMARKS.md), and the
-    /// stage moves d_f away from Table 1 (β = 2.1, λ = 300: 1.00 → 1.13 against 0.97), so a 2d
-    /// row keeps its jammed state and the stage's fits are reported beside it in `systems.csv`.
-    fn row_cages(&self) -> Option<&CageOutcome> {
-        self.cages.as_ref().filter(|_| self.system.d == 3)
-    }
-
-    /// Sets the cage stage and, from [`Self::row_cages`], the row's d_f and protocol (d_f
-    /// empty where the automatic search finds no fractal regime in the state that stands for
-    /// the row).
+    /// Sets the cage stage and, from the state that stands for the row, the row's d_f and
+    /// protocol (d_f empty where the automatic search finds no fractal regime in that state).
     fn with_cages(mut self, c: Option<CageOutcome>, protocol: &str) -> Self {
         self.cages = c;
-        let (fit, auto, protocol) = match self.row_cages() {
+        let (fit, auto, protocol) = match &self.cages {
             Some(c) => (
                 &c.fit,
                 &c.fit_auto,
@@ -1151,10 +1144,9 @@ fn write_tables(
 }
 
 /// The table of the S(q) of all particles that the row's d_f comes from: that of the cage stage
-/// where it stands for the row ([`SystemResult::row_cages`]; the non-rattlers do not move in
-/// it, so `sq_nr.csv` serves both).
+/// where there is one (the non-rattlers do not move in it, so `sq_nr.csv` serves both).
 fn all_curve(r: &SystemResult) -> &'static str {
-    if r.row_cages().is_some() {
+    if r.cages.is_some() {
         "sq_cages.csv"
     } else {
         "sq_all.csv"
@@ -1364,7 +1356,7 @@ mod tests {
     /// The cage-sampled state stands for a 3d row and not for a 2d one, whose stage is only
     /// reported; either way d_f is empty where the automatic search of that state refuses.
     #[test]
-    fn the_cage_stage_stands_for_3d_rows_only() {
+    fn the_cage_stage_stands_for_the_row_in_both_dimensions() {
         // a stored system with a cage stage (the schema, not its numbers, is what is used)
         let kept = Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("docs/reproduction/3d-beta3.3-lambda32-n23123/system.json");
@@ -1380,31 +1372,30 @@ mod tests {
         (r.fit_all, r.fit_auto) = (fit(Some(1.0)), fit(Some(1.1)));
         let mut c = r.cages.take().expect("the stored system has a cage stage");
         (c.fit, c.fit_auto) = (fit(Some(2.0)), fit(Some(2.1)));
-        for (d, d_f, protocol, curve) in [
-            (3, 2.0, "minimize + cages 2000", "sq_cages.csv"),
-            (2, 1.0, "minimize", "sq_all.csv"),
-        ] {
-            r.system.d = d;
-            let row = r.clone().with_cages(Some(c.clone()), "minimize");
-            assert_eq!(row.row.d_f, Some(d_f), "{d}d");
-            assert_eq!(row.row.d_f_err, Some(0.05), "{d}d");
-            assert_eq!(row.row.protocol, protocol, "{d}d");
-            assert_eq!(all_curve(&row), curve, "{d}d");
-            // the stage is kept either way, for systems.csv
-            assert_eq!(row.cages.as_ref().map(|c| c.sweeps), Some(2000));
-        }
-        // the refusal of the state that stands for the row empties d_f
         let mut refused = c.clone();
         refused.fit_auto = fit(None);
-        r.system.d = 3;
-        assert_eq!(
-            r.clone().with_cages(Some(refused.clone()), "m").row.d_f,
-            None
-        );
-        r.system.d = 2;
-        assert_eq!(r.clone().with_cages(Some(refused), "m").row.d_f, Some(1.0));
+        for d in [2, 3] {
+            r.system.d = d;
+            let row = r.clone().with_cages(Some(c.clone()), "minimize");
+            assert_eq!(row.row.d_f, Some(2.0), "{d}d");
+            assert_eq!(row.row.d_f_err, Some(0.05), "{d}d");
+            assert_eq!(row.row.protocol, "minimize + cages 2000", "{d}d");
+            assert_eq!(all_curve(&row), "sq_cages.csv", "{d}d");
+            // without a stage the jammed state stands for the row
+            let bare = r.clone().with_cages(None, "minimize");
+            assert_eq!(bare.row.d_f, Some(1.0), "{d}d");
+            assert_eq!(bare.row.protocol, "minimize", "{d}d");
+            assert_eq!(all_curve(&bare), "sq_all.csv", "{d}d");
+            // the refusal of the state that stands for the row empties d_f, whatever the
+            // other state's fits
+            assert_eq!(
+                r.clone().with_cages(Some(refused.clone()), "m").row.d_f,
+                None
+            );
+        }
         r.fit_auto = fit(None);
-        assert_eq!(r.with_cages(Some(c), "m").row.d_f, None);
+        assert_eq!(r.clone().with_cages(None, "m").row.d_f, None);
+        assert_eq!(r.with_cages(Some(c), "m").row.d_f, Some(2.0));
     }
 
     /// Before any system has finished, the tables already hold every row of the plan: the
