@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Does the route to the jammed state set d_f? The same packing jammed three ways, d_f of all
-# particles over the paper's window 1.5·2π/λ ≤ q ≤ 1:
+# particles and of the non-rattlers over the paper's window 1.5·2π/λ ≤ q ≤ 1:
 #   minimize           the minimiser from the dilute file (what `reproduce` jams with);
 #   minimize + cages   that state after SWEEPS_CAGES sweeps of `powerjam cages` (the rattlers
 #                      uniform over their cages, the backbone frozen);
@@ -12,8 +12,9 @@
 # If the dynamics moves d_f toward the cage-sampled value, the minimiser's rattler arrangement is
 # a route bias and the cage stage should stand for the row; if it stays with the minimiser, not.
 # Usage: scripts/route_df.sh   (env: DIM, BETA, LAMBDA, NBIG, SEEDS, STEPS, RATE_MAX,
-#   SWEEPS_CAGES, THREADS, POWERJAM_BIN). Defaults: the 2d question of docs/REPRODUCTION.md, β = 2.1, λ = 300,
-#   one large disk, seeds 1 2, dynamics of 450000 and 1450000 steps.
+#   SWEEPS_CAGES, THREADS, POWERJAM_BIN). Defaults: the 2d question of docs/REPRODUCTION.md,
+#   β = 2.1, λ = 300, one large disk, seeds 1 2, dynamics of 450000 and 1450000 steps
+#   (docs/REPRODUCTION.md ran SEEDS="1 2 3 4", and DIM=2 BETA=2.3 LAMBDA=200 NBIG=1).
 # Appends to docs/results/route_df_${DIM}d_beta${BETA}_lambda${LAMBDA}.csv; a row already there is
 # skipped, and the dynamics of the longer run resumes from the shorter one's checkpoint, so a
 # killed run restarts where it stopped.
