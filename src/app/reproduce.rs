@@ -1353,8 +1353,8 @@ mod tests {
         assert_eq!((raised[0].0, raised[0].1), (3, 32.0));
     }
 
-    /// The cage-sampled state stands for a 3d row and not for a 2d one, whose stage is only
-    /// reported; either way d_f is empty where the automatic search of that state refuses.
+    /// The cage-sampled state stands for the row in 2d and in 3d, the jammed state where there
+    /// is no stage; either way d_f is empty where the automatic search of that state refuses.
     #[test]
     fn the_cage_stage_stands_for_the_row_in_both_dimensions() {
         // a stored system with a cage stage (the schema, not its numbers, is what is used)
