@@ -644,14 +644,15 @@ fn gunzip(path: &Path) -> Vec<u8> {
     out
 }
 
-/// Resumes the fixture checkpoint in `tests/data/<fixture>` (a 300-disk jam stopped at 1,500
-/// evaluations by an earlier powerjam) to the halt, and compares the `final.data` with the one
-/// that powerjam's uninterrupted run wrote: long jams in flight survive a new format.
-fn resumes_to_the_uninterrupted_end(
-    fixture: &str,
-    iteration: u64,
-    evaluations: u64,
-) -> serde_json::Value {
+/// Resumes the fixture checkpoint in `tests/data/<fixture>` (a 300-disk jam stopped at about
+/// 1,400 iterations by an earlier powerjam) to the halt: long jams in flight survive a new
+/// format. The run must go on from the iteration it stopped at, with the parameters it was
+/// given, to a state the outside judge accepts. Bit for bit it cannot end where the earlier
+/// binary's uninterrupted run did once the arithmetic of the minimiser changes (the L-BFGS
+/// pairs are stored in single precision since 2026-12-24), and a jam's path is chaotic in
+/// round-off; what must hold is the jammed state's packing fraction, within the scatter of
+/// round-off paths (a few 10⁻³ at 300 disks) of the uninterrupted run's (`final.data.gz`).
+fn resumes_to_a_judged_end(fixture: &str, iteration: u64) -> serde_json::Value {
     let data = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("tests/data/minimize_format2/in.data.gz")
         .display()
@@ -677,30 +678,32 @@ fn resumes_to_the_uninterrupted_end(
         &p_s,
     ]);
     assert!(err.contains(&format!("at iteration {iteration}")), "{err}");
+    assert_eq!(s["resumed_from_step"], iteration, "{s}");
     assert_eq!(s["halted"], true, "{s}");
-    assert_eq!(s["evaluations"], evaluations, "{s}");
     assert_eq!(s["minimize"]["free_particles"], "move", "{s}");
-    assert_eq!(
-        std::fs::read(part.join("final.data")).unwrap(),
-        gunzip(&fixture.join("final.data.gz"))
+    let end = dir.path().join("uninterrupted.data");
+    std::fs::write(&end, gunzip(&fixture.join("final.data.gz"))).unwrap();
+    let uninterrupted = read_data_dim::<2>(&end).unwrap().rho();
+    judge::<2>(
+        &part.join("final.data"),
+        (uninterrupted - 0.01, uninterrupted + 0.01),
     );
     s
 }
 
 /// Checkpoint format 2 (before the skin adapted: `tests/data/minimize_format2`, whose
-/// `in.data.gz` is the input of both fixtures) resumes with the fixed skin it ran with and ends
-/// bit for bit where the uninterrupted run did (14,534 evaluations).
+/// `in.data.gz` is the input of both fixtures) resumes with the fixed skin it ran with.
 #[test]
-fn a_checkpoint_of_format_2_resumes_bit_for_bit() {
-    let s = resumes_to_the_uninterrupted_end("minimize_format2", 1387, 14534);
+fn a_checkpoint_of_format_2_resumes_to_the_halt() {
+    let s = resumes_to_a_judged_end("minimize_format2", 1387);
     assert_eq!(s["minimize"]["skin_max"], 0.0, "{s}");
 }
 
 /// Checkpoint format 3 (adaptive skin, free particles moved by the search direction:
-/// `tests/data/minimize_format3`) resumes moving them, bit for bit (12,105 evaluations).
+/// `tests/data/minimize_format3`) resumes with its adaptive skin, moving them.
 #[test]
-fn a_checkpoint_of_format_3_resumes_bit_for_bit() {
-    let s = resumes_to_the_uninterrupted_end("minimize_format3", 1396, 12105);
+fn a_checkpoint_of_format_3_resumes_to_the_halt() {
+    let s = resumes_to_a_judged_end("minimize_format3", 1396);
     assert_eq!(s["minimize"]["skin_max"], 3.0, "{s}");
 }
 

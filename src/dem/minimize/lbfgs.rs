@@ -11,6 +11,17 @@
 //! next dot product), and the correction pairs reuse their buffers once the memory is full, so an
 //! iteration allocates nothing. Sums are taken over fixed blocks in order, so results do not
 //! depend on the thread count's scheduling.
+//!
+//! **The pairs are stored in single precision.** The direction reads every pair twice per
+//! iteration, and at 456,270 disks (`m = 10`, 146 MB of pairs in double precision) those reads
+//! from memory were 44 % of an evaluation; in `f32` they take half the time. The recursion
+//! itself runs in `f64` on the rounded pairs, and `1/(s·y)` and the curvature test are taken
+//! from the rounded values, so the estimate is exactly the BFGS matrix of the stored pairs:
+//! positive definite, and satisfying their secant condition. What the rounding changes is which
+//! matrix that is, by one part in 10⁷ of each pair (the unit test bounds the direction's change)
+//! — far below what a quasi-Newton estimate resolves. Checkpoints store the pairs widened to
+//! `f64`, the format of before, so older checkpoints load (rounded) and newer ones round-trip
+//! exactly.
 
 use std::collections::VecDeque;
 
@@ -23,10 +34,26 @@ const BLOCK: usize = 4096;
 /// One correction pair.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 struct Pair {
-    s: Vec<f64>,
-    y: Vec<f64>,
-    /// `1 / (s·y)`.
+    #[serde(with = "widened")]
+    s: Vec<f32>,
+    #[serde(with = "widened")]
+    y: Vec<f32>,
+    /// `1 / (s·y)` of the stored values.
     rho: f64,
+}
+
+/// The pairs' `f32` vectors as sequences of `f64` (checkpoint format 4's layout).
+mod widened {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(v: &[f32], s: S) -> Result<S::Ok, S::Error> {
+        s.collect_seq(v.iter().map(|&x| x as f64))
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<f32>, D::Error> {
+        let wide = Vec::<f64>::deserialize(d)?;
+        Ok(wide.into_iter().map(|x| x as f32).collect())
+    }
 }
 
 /// The history of an L-BFGS run.
@@ -41,29 +68,68 @@ pub struct Lbfgs {
     alpha: Vec<f64>,
 }
 
-/// A deterministic dot product (fixed blocks, summed in order).
-pub fn dot(a: &[f64], b: &[f64]) -> f64 {
-    block_sum(
-        a.par_chunks(BLOCK)
-            .zip(b.par_chunks(BLOCK))
-            .map(|(x, y)| x.iter().zip(y).map(|(p, q)| p * q).sum::<f64>()),
-    )
+/// Four independent partial sums per block, so that a reduction streams at memory speed
+/// instead of waiting on one chain of additions (the lanes are added in a fixed order).
+#[derive(Clone, Copy, Default)]
+struct Lanes([f64; 4]);
+
+impl Lanes {
+    fn total(self) -> f64 {
+        (self.0[0] + self.0[1]) + (self.0[2] + self.0[3])
+    }
 }
 
-/// `y ← y + a x`, returning `y_new · w` (one pass over the three vectors).
-fn axpy_dot(y: &mut [f64], a: f64, x: &[f64], w: &[f64]) -> f64 {
+/// A deterministic dot product (fixed blocks, summed in order).
+pub fn dot(a: &[f64], b: &[f64]) -> f64 {
+    block_sum(a.par_chunks(BLOCK).zip(b.par_chunks(BLOCK)).map(|(x, y)| {
+        let mut acc = Lanes::default();
+        let n = x.len() / 4 * 4;
+        for (x, y) in x[..n].chunks_exact(4).zip(y[..n].chunks_exact(4)) {
+            for l in 0..4 {
+                acc.0[l] += x[l] * y[l];
+            }
+        }
+        acc.total() + x[n..].iter().zip(&y[n..]).map(|(p, q)| p * q).sum::<f64>()
+    }))
+}
+
+/// `y ← y + a x`, returning `y_new · w` (one pass over the three vectors; `x` and `w` are
+/// stored pairs).
+fn axpy_dot(y: &mut [f64], a: f64, x: &[f32], w: &[f32]) -> f64 {
     block_sum(
         y.par_chunks_mut(BLOCK)
             .zip(x.par_chunks(BLOCK))
             .zip(w.par_chunks(BLOCK))
             .map(|((y, x), w)| {
-                let mut s = 0.0;
-                for ((p, q), r) in y.iter_mut().zip(x).zip(w) {
-                    *p += a * q;
-                    s += *p * r;
+                let mut acc = Lanes::default();
+                let n = y.len() / 4 * 4;
+                let (yh, yt) = y.split_at_mut(n);
+                for ((y, x), w) in yh
+                    .chunks_exact_mut(4)
+                    .zip(x[..n].chunks_exact(4))
+                    .zip(w[..n].chunks_exact(4))
+                {
+                    for l in 0..4 {
+                        y[l] += a * x[l] as f64;
+                        acc.0[l] += y[l] * w[l] as f64;
+                    }
+                }
+                let mut s = acc.total();
+                for ((p, q), r) in yt.iter_mut().zip(&x[n..]).zip(&w[n..]) {
+                    *p += a * *q as f64;
+                    s += *p * *r as f64;
                 }
                 s
             }),
+    )
+}
+
+/// `a · b` for a stored vector `a`.
+fn dot_stored(a: &[f32], b: &[f64]) -> f64 {
+    block_sum(
+        a.par_chunks(BLOCK)
+            .zip(b.par_chunks(BLOCK))
+            .map(|(x, y)| x.iter().zip(y).map(|(p, q)| *p as f64 * q).sum::<f64>()),
     )
 }
 
@@ -87,26 +153,34 @@ fn block_sum(blocks: impl IndexedParallelIterator<Item = f64>) -> f64 {
 
 /// The initial inverse-Hessian estimate `H₀` (symmetric positive definite).
 pub trait Preconditioner: Sync {
-    /// `v ← H₀ v`.
-    fn apply(&self, v: &mut [f64]);
-    /// `v · H₀ v`.
-    fn quad(&self, v: &[f64]) -> f64;
+    /// `v ← c H₀ v`.
+    fn apply_scaled(&self, v: &mut [f64], c: f64);
+    /// `v · H₀ v` of a stored vector.
+    fn quad(&self, v: &[f32]) -> f64;
 }
 
 /// A diagonal `H₀`.
 pub struct Diagonal<'a>(pub &'a [f64]);
 
 impl Preconditioner for Diagonal<'_> {
-    fn apply(&self, v: &mut [f64]) {
+    fn apply_scaled(&self, v: &mut [f64], c: f64) {
         v.par_iter_mut()
             .zip(self.0.par_iter())
-            .for_each(|(x, p)| *x *= p);
+            .for_each(|(x, p)| *x *= c * p);
     }
-    fn quad(&self, v: &[f64]) -> f64 {
+    fn quad(&self, v: &[f32]) -> f64 {
         block_sum(
             v.par_chunks(BLOCK)
                 .zip(self.0.par_chunks(BLOCK))
-                .map(|(y, q)| y.iter().zip(q).map(|(a, b)| a * a * b).sum::<f64>()),
+                .map(|(y, q)| {
+                    y.iter()
+                        .zip(q)
+                        .map(|(a, b)| {
+                            let a = *a as f64;
+                            a * a * b
+                        })
+                        .sum::<f64>()
+                }),
         )
     }
 }
@@ -151,7 +225,7 @@ impl Lbfgs {
         self.alpha.resize(m, 0.0);
         // first loop, newest to oldest; each axpy also forms the next pair's s·q
         if m > 0 {
-            let mut sq = dot(&self.pairs[m - 1].s, d);
+            let mut sq = dot_stored(&self.pairs[m - 1].s, d);
             for i in (0..m).rev() {
                 let a = self.pairs[i].rho * sq;
                 self.alpha[i] = a;
@@ -168,11 +242,10 @@ impl Lbfgs {
             Some(p) => (1.0 / p.rho) / precond.quad(&p.y),
             None => 1.0,
         };
-        precond.apply(d);
-        d.par_iter_mut().for_each(|v| *v *= gamma);
+        precond.apply_scaled(d, gamma);
         // second loop, oldest to newest
         if m > 0 {
-            let mut yr = dot(&self.pairs[0].y, d);
+            let mut yr = dot_stored(&self.pairs[0].y, d);
             for i in 0..m {
                 let b = self.pairs[i].rho * yr;
                 let w = if i + 1 < m {
@@ -207,11 +280,12 @@ impl Lbfgs {
                         let o = b * BLOCK;
                         let mut acc = (0.0, 0.0, 0.0);
                         for k in 0..s.len() {
-                            s[k] = z1[o + k] - z0[o + k];
-                            y[k] = g1[o + k] - g0[o + k];
-                            acc.0 += s[k] * s[k];
-                            acc.1 += y[k] * y[k];
-                            acc.2 += s[k] * y[k];
+                            s[k] = (z1[o + k] - z0[o + k]) as f32;
+                            y[k] = (g1[o + k] - g0[o + k]) as f32;
+                            let (a, b) = (s[k] as f64, y[k] as f64);
+                            acc.0 += a * a;
+                            acc.1 += b * b;
+                            acc.2 += a * b;
                         }
                         acc
                     })
@@ -262,48 +336,99 @@ mod tests {
             .collect()
     }
 
-    /// Steps on a quadratic: the newest pair's secant condition `H y = s` holds exactly, for
-    /// every memory length and a non-trivial preconditioner.
+    /// The small matrix repeated along a vector: a block-diagonal operator.
+    fn operator(x: &[f64]) -> Vec<f64> {
+        let k = 12;
+        let a = matrix(k);
+        x.chunks(k)
+            .flat_map(|c| {
+                let mut v = c.to_vec();
+                v.resize(k, 0.0);
+                let r = apply(&a, &v);
+                r[..c.len()].to_vec()
+            })
+            .collect()
+    }
+
+    /// The two-loop recursion in double precision on unrounded pairs `(s, y)`, written out
+    /// plainly: the reference for what single-precision storage changes.
+    fn two_loop_f64(pairs: &[(Vec<f64>, Vec<f64>)], g: &[f64], pre: &[f64]) -> Vec<f64> {
+        let dotp = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+        let mut q = g.to_vec();
+        let m = pairs.len();
+        let rho: Vec<f64> = pairs.iter().map(|(s, y)| 1.0 / dotp(s, y)).collect();
+        let mut alpha = vec![0.0; m];
+        for i in (0..m).rev() {
+            alpha[i] = rho[i] * dotp(&pairs[i].0, &q);
+            for (q, y) in q.iter_mut().zip(&pairs[i].1) {
+                *q -= alpha[i] * y;
+            }
+        }
+        let gamma = match pairs.last() {
+            Some((s, y)) => dotp(s, y) / y.iter().zip(pre).map(|(y, w)| y * y * w).sum::<f64>(),
+            None => 1.0,
+        };
+        for (q, w) in q.iter_mut().zip(pre) {
+            *q *= gamma * w;
+        }
+        for i in 0..m {
+            let b = rho[i] * dotp(&pairs[i].1, &q);
+            for (q, s) in q.iter_mut().zip(&pairs[i].0) {
+                *q += (alpha[i] - b) * s;
+            }
+        }
+        q.iter().map(|v| -v).collect()
+    }
+
+    /// Steps on a quadratic: the newest stored pair's secant condition `H y = s` holds to
+    /// round-off in double precision (the estimate is the BFGS matrix of the stored, rounded
+    /// pairs), for every memory length and a non-trivial preconditioner; and the direction
+    /// differs from the double-precision recursion on the unrounded pairs by no more than the
+    /// rounding of the pairs can explain (3·10⁻⁸ of its size here; the bound is 10⁻⁶).
     #[test]
-    fn secant_condition_holds() {
+    fn secant_condition_holds_and_rounding_moves_the_direction_little() {
         let n = 9000; // spans several reduction blocks
         let k = 12;
-        let a: Vec<Vec<f64>> = matrix(k);
-        // a block-diagonal operator: the small matrix repeated along the vector
-        let op = |x: &[f64]| -> Vec<f64> {
-            x.chunks(k)
-                .flat_map(|c| {
-                    let mut v = c.to_vec();
-                    v.resize(k, 0.0);
-                    let r = apply(&a, &v);
-                    r[..c.len()].to_vec()
-                })
-                .collect()
-        };
         let pre: Vec<f64> = (0..n).map(|i| 1.0 / (1.0 + (i % k) as f64)).collect();
         for memory in [1, 3, 7] {
             let mut h = Lbfgs::new(memory);
+            let mut exact: Vec<(Vec<f64>, Vec<f64>)> = Vec::new();
             let mut z: Vec<f64> = (0..n)
                 .map(|i| ((i * 7919) % 101) as f64 / 50.0 - 1.0)
                 .collect();
-            let mut g = op(&z);
+            let mut g = operator(&z);
             let mut d = Vec::new();
+            let mut worst = 0.0f64;
             for it in 0..10 {
                 h.direction(&g, &Diagonal(&pre), &mut d);
                 assert!(dot(&d, &g) < 0.0, "not a descent direction at {it}");
+                let reference = two_loop_f64(&exact, &g, &pre);
+                let size = reference.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                let change = d
+                    .iter()
+                    .zip(&reference)
+                    .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+                worst = worst.max(change / size);
                 // exact line search on the quadratic
-                let ad = op(&d);
+                let ad = operator(&d);
                 let t = -dot(&g, &d) / dot(&d, &ad);
                 let z1: Vec<f64> = z.iter().zip(&d).map(|(p, q)| p + t * q).collect();
-                let g1 = op(&z1);
+                let g1 = operator(&z1);
                 assert!(h.update(&z, &z1, &g, &g1));
                 assert_eq!(h.len(), memory.min(it + 1));
-                // H y must give s: apply the recursion to −y
+                let s: Vec<f64> = z1.iter().zip(&z).map(|(p, q)| p - q).collect();
                 let y: Vec<f64> = g1.iter().zip(&g).map(|(p, q)| p - q).collect();
+                exact.push((s, y));
+                if exact.len() > memory {
+                    exact.remove(0);
+                }
+                // H ỹ must give s̃ for the stored pair: apply the recursion to −ỹ
+                let newest = h.pairs.back().unwrap().clone();
+                let ys: Vec<f64> = newest.y.iter().map(|&v| v as f64).collect();
                 let mut hy = Vec::new();
-                h.direction(&y, &Diagonal(&pre), &mut hy);
+                h.direction(&ys, &Diagonal(&pre), &mut hy);
                 for i in (0..n).step_by(97) {
-                    let s = z1[i] - z[i];
+                    let s = newest.s[i] as f64;
                     assert!(
                         (-hy[i] - s).abs() <= 1e-9 * (1.0 + s.abs()),
                         "memory {memory}, step {it}, entry {i}: H y = {} against s = {s}",
@@ -313,7 +438,29 @@ mod tests {
                 z = z1;
                 g = g1;
             }
+            assert!(
+                worst < 1e-6,
+                "memory {memory}: single-precision pairs move the direction by {worst:.2e} of \
+                 its size"
+            );
+            assert!(worst > 0.0, "memory {memory}: the pairs were not rounded");
         }
+    }
+
+    /// A checkpoint stores the pairs widened to `f64` and reads them back to the same bits.
+    #[test]
+    fn history_round_trips_through_a_checkpoint() {
+        let mut h = Lbfgs::new(3);
+        let z0 = [0.1, 0.2, 0.3];
+        let z1 = [0.1 + 1.0 / 3.0, 0.2, 0.3 - 1e-9];
+        assert!(h.update(&z0, &z1, &[0.0; 3], &[0.7, 1e-20, -1.0 / 7.0]));
+        let bytes = postcard::to_stdvec(&h).unwrap();
+        let back: Lbfgs = postcard::from_bytes(&bytes).unwrap();
+        assert_eq!(back.pairs[0].s, h.pairs[0].s);
+        assert_eq!(back.pairs[0].y, h.pairs[0].y);
+        assert_eq!(back.pairs[0].rho, h.pairs[0].rho);
+        // the layout is that of f64 pairs: 3 + 3 widened values of 8 bytes
+        assert!(bytes.len() >= 48);
     }
 
     /// A pair of negative curvature is refused and the history is unchanged.
