@@ -79,17 +79,23 @@ impl Lanes {
     }
 }
 
-/// A deterministic dot product (fixed blocks, summed in order).
-pub fn dot(a: &[f64], b: &[f64]) -> f64 {
+/// A deterministic dot product (fixed blocks, summed in order); `a` is a variable vector or a
+/// stored pair.
+pub fn dot<T: Copy + Into<f64> + Sync>(a: &[T], b: &[f64]) -> f64 {
     block_sum(a.par_chunks(BLOCK).zip(b.par_chunks(BLOCK)).map(|(x, y)| {
         let mut acc = Lanes::default();
         let n = x.len() / 4 * 4;
         for (x, y) in x[..n].chunks_exact(4).zip(y[..n].chunks_exact(4)) {
             for l in 0..4 {
-                acc.0[l] += x[l] * y[l];
+                acc.0[l] += x[l].into() * y[l];
             }
         }
-        acc.total() + x[n..].iter().zip(&y[n..]).map(|(p, q)| p * q).sum::<f64>()
+        acc.total()
+            + x[n..]
+                .iter()
+                .zip(&y[n..])
+                .map(|(&p, q)| p.into() * q)
+                .sum::<f64>()
     }))
 }
 
@@ -121,15 +127,6 @@ fn axpy_dot(y: &mut [f64], a: f64, x: &[f32], w: &[f32]) -> f64 {
                 }
                 s
             }),
-    )
-}
-
-/// `a · b` for a stored vector `a`.
-fn dot_stored(a: &[f32], b: &[f64]) -> f64 {
-    block_sum(
-        a.par_chunks(BLOCK)
-            .zip(b.par_chunks(BLOCK))
-            .map(|(x, y)| x.iter().zip(y).map(|(p, q)| *p as f64 * q).sum::<f64>()),
     )
 }
 
@@ -225,7 +222,7 @@ impl Lbfgs {
         self.alpha.resize(m, 0.0);
         // first loop, newest to oldest; each axpy also forms the next pair's s·q
         if m > 0 {
-            let mut sq = dot_stored(&self.pairs[m - 1].s, d);
+            let mut sq = dot(&self.pairs[m - 1].s, d);
             for i in (0..m).rev() {
                 let a = self.pairs[i].rho * sq;
                 self.alpha[i] = a;
@@ -245,7 +242,7 @@ impl Lbfgs {
         precond.apply_scaled(d, gamma);
         // second loop, oldest to newest
         if m > 0 {
-            let mut yr = dot_stored(&self.pairs[0].y, d);
+            let mut yr = dot(&self.pairs[0].y, d);
             for i in 0..m {
                 let b = self.pairs[i].rho * yr;
                 let w = if i + 1 < m {
