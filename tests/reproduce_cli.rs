@@ -254,3 +254,83 @@ fn full_reproduction_states_the_rows_out_of_reach() {
         "{srows:?}"
     );
 }
+
+/// A jam stopped at `--max-evaluations` without the halt: its system is analysed as it stands
+/// and its row says so; a later run without the budget continues the same jam to the halt.
+#[test]
+fn a_jam_stopped_at_its_budget_is_analysed_unhalted_and_goes_on_later() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("rep");
+    let o = out.display().to_string();
+    let budget = ["reproduce", "--quick", "--dim", "3", "--cage-sweeps", "0"];
+    // 300 evaluations from φ = 0.3 leave no backbone to analyse: refused, with the fix
+    let early = powerjam(&[&budget[..], &["--max-evaluations", "300", "--out", &o]].concat());
+    let err = String::from_utf8_lossy(&early.stderr);
+    assert!(!early.status.success(), "{err}");
+    assert!(
+        err.contains("is a rattler (300 evaluations") && err.contains("raise --max-evaluations"),
+        "{err}"
+    );
+    let run = powerjam(&[&budget[..], &["--max-evaluations", "10000", "--out", &o]].concat());
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "{err}");
+    let (shead, srows) = table(&out.join("systems.csv"));
+    let col = |name: &str| shead.iter().position(|h| h == name).unwrap();
+    let (_, rows) = table(&out.join("table1.csv"));
+    let three: Vec<_> = rows.iter().filter(|r| r[0] == "3").collect();
+    assert_eq!(three.len(), 2, "{rows:?}");
+    for r in &three {
+        // 10,000 evaluations are short of the halt: the row names what it holds
+        assert!(
+            r[10].starts_with("minimize unhalted at 10000 evaluations (residual "),
+            "{r:?}"
+        );
+        let s = srows.iter().find(|s| s[..4] == r[..4]).unwrap();
+        assert_eq!(s[col("halted")], "false", "{s:?}");
+        assert_eq!(s[col("evaluations")], "10000", "{s:?}");
+        let summary: serde_json::Value = serde_json::from_slice(
+            &std::fs::read(out.join(folder(r)).join("jam/summary.json")).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(summary["halted"], false);
+        assert!(summary["residual"].as_f64().unwrap() > 1e-3);
+    }
+    // the 2d systems were not asked for
+    assert!(rows
+        .iter()
+        .filter(|r| r[0] == "2")
+        .all(|r| r[10] == "pending"));
+
+    // the same budget again: nothing to do
+    let same = powerjam(&[&budget[..], &["--max-evaluations", "10000", "--out", &o]].concat());
+    let err = String::from_utf8_lossy(&same.stderr);
+    assert!(same.status.success(), "{err}");
+    assert_eq!(err.matches("done earlier (").count(), 2, "{err}");
+
+    // without the budget both jams go on from their checkpoints to the halt
+    let on = powerjam(&[&budget[..], &["--out", &o]].concat());
+    let err = String::from_utf8_lossy(&on.stderr);
+    assert!(on.status.success(), "{err}");
+    assert_eq!(err.matches("its jam goes on").count(), 2, "{err}");
+    assert_eq!(err.matches("resuming").count(), 2, "{err}");
+    let (_, rows) = table(&out.join("table1.csv"));
+    let (_, srows) = table(&out.join("systems.csv"));
+    for r in rows.iter().filter(|r| r[0] == "3") {
+        assert_eq!(r[10], "minimize", "{r:?}");
+        let rho: f64 = r[5].parse().unwrap();
+        assert!((0.63..0.74).contains(&rho), "{r:?}");
+        let s = srows.iter().find(|s| s[..4] == r[..4]).unwrap();
+        assert_eq!(s[col("halted")], "true", "{s:?}");
+        assert!(
+            s[col("evaluations")].parse::<u64>().unwrap() > 10000,
+            "{s:?}"
+        );
+        assert!(s[col("residual")].parse::<f64>().unwrap() < 1e-3, "{s:?}");
+    }
+
+    // a jam that halted is finished whatever the budget
+    let after = powerjam(&[&budget[..], &["--max-evaluations", "300", "--out", &o]].concat());
+    let err = String::from_utf8_lossy(&after.stderr);
+    assert!(after.status.success(), "{err}");
+    assert_eq!(err.matches("done earlier (").count(), 2, "{err}");
+}

@@ -90,6 +90,13 @@ pub struct Args {
     /// finished system in the figures before the next one in the plan has run).
     #[arg(long)]
     pub tables_only: bool,
+    /// Force-evaluation budget of each jam. A jam that reaches it without the halt is analysed
+    /// as it stands, and its row says so (`minimize unhalted at E evaluations (residual R)`);
+    /// its checkpoint stays, and a later run with a larger budget, or without one, continues
+    /// that jam and analyses the system again. Without it a jam runs to the halt (or to the
+    /// minimiser's own bound of 2,000,000), and one that stops short is an error.
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+    pub max_evaluations: Option<u64>,
     /// Output folder.
     #[arg(
         short,
@@ -578,11 +585,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let earlier = finished(&args.output, s)?;
         let stale = |r: &SystemResult| r.cages.as_ref().map_or(0, |c| c.sweeps) != args.cage_sweeps;
         let (r, ran) = match earlier {
-            Some(r) if idle || !stale(&r) => {
+            Some(r) if idle || (!stale(&r) && !goes_on(&r, args.max_evaluations)) => {
                 eprintln!("{tag}: done earlier ({})", done.display());
                 (r, false)
             }
-            Some(r) if dir.join("jam/final.data").is_file() => {
+            Some(r)
+                if !goes_on(&r, args.max_evaluations) && dir.join("jam/final.data").is_file() =>
+            {
                 eprintln!(
                     "{tag}: done earlier; the cage stage ({} sweeps) is new",
                     args.cage_sweeps
@@ -614,15 +623,31 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 continue;
             }
             earlier => {
-                if earlier.is_some() {
+                if let Some(r) = earlier
+                    .as_ref()
+                    .filter(|r| goes_on(r, args.max_evaluations))
+                {
+                    eprintln!(
+                        "{tag}: stopped earlier without the halt at {} evaluations (residual \
+                         {:.3}); its jam goes on",
+                        r.evaluations, r.residual
+                    );
+                } else if earlier.is_some() {
                     eprintln!(
                         "{tag}: done earlier without the cage stage of {} sweeps, and its \
                          jam/final.data is gone: jammed again",
                         args.cage_sweeps
                     );
                 }
-                let r = run_system(s, &dir, args.threads, args.cage_sweeps, &tag)
-                    .with_context(|| format!("system {}", s.name()))?;
+                let r = run_system(
+                    s,
+                    &dir,
+                    args.threads,
+                    args.cage_sweeps,
+                    args.max_evaluations,
+                    &tag,
+                )
+                .with_context(|| format!("system {}", s.name()))?;
                 crate::output::write_json(&done, &r)?;
                 (r, true)
             }
@@ -655,6 +680,7 @@ fn run_system(
     dir: &Path,
     threads: usize,
     cage_sweeps: usize,
+    budget: Option<u64>,
     tag: &str,
 ) -> anyhow::Result<SystemResult> {
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
@@ -682,14 +708,25 @@ fn run_system(
     job.options.threads = threads;
     job.resume = true;
     job.checkpoint_every = 60.0;
+    // a jam stopped at an earlier run's budget goes on to this one's (or to the default bound)
+    let bound = budget.unwrap_or(job.minimize.max_evaluations);
+    job.minimize.max_evaluations = bound;
+    job.resume_max_evaluations = Some(bound);
     let jam = crate::jam::run(&job)?;
     anyhow::ensure!(
-        jam.halted,
+        jam.halted || budget.is_some_and(|b| jam.evaluations.unwrap_or(0) >= b),
         "the minimiser stopped at its evaluation budget without the halt (residual {:?}); \
-         see {}",
+         see {} (--max-evaluations analyses such a state as it stands)",
         jam.residual,
         dir.join("jam/thermo.csv").display()
     );
+    if !jam.halted {
+        eprintln!(
+            "{tag}: not halted at the budget of {bound} evaluations (residual {:.3}): \
+             analysed as it stands",
+            jam.residual.unwrap_or(f64::NAN)
+        );
+    }
     let analysed = Instant::now();
     eprintln!("{tag}: rattlers, S(q), fits");
     let particles = read_particles(&dir.join("jam/final.data"), &ReadOptions::default())?;
@@ -705,6 +742,15 @@ fn run_system(
         ..StructureFactor::default()
     };
     let keep: Vec<bool> = analysis.rattlers.flags().iter().map(|&r| !r).collect();
+    // a jam stopped early at its budget may not have formed a backbone yet
+    anyhow::ensure!(
+        keep.contains(&true),
+        "every particle of {} is a rattler ({} evaluations, residual {:.3}): the state is not \
+         jammed yet; raise --max-evaluations",
+        dir.join("jam/final.data").display(),
+        jam.evaluations.unwrap_or(0),
+        jam.residual.unwrap_or(f64::NAN)
+    );
     let mut curves = Vec::new();
     for which in ["all", "nr"] {
         let res = crate::with_packing!(&particles.packing, p => if which == "nr" {
@@ -791,16 +837,31 @@ fn run_system(
 }
 
 /// The jam's protocol as the table names it: `minimize`, with the force tolerance where it is
-/// not the default 10⁻³ (a jam halted at a looser one on resume).
+/// not the default 10⁻³ (a jam halted at a looser one on resume), and the evaluations and
+/// residual of a jam that stopped at its budget without the halt.
 fn jam_protocol(dir: &Path) -> String {
-    let tol = std::fs::read_to_string(dir.join("jam/summary.json"))
+    let summary = std::fs::read_to_string(dir.join("jam/summary.json"))
         .ok()
         .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
-        .and_then(|v| v["minimize"]["tol_f"].as_f64());
-    match tol {
+        .unwrap_or_default();
+    let mut name = match summary["minimize"]["tol_f"].as_f64() {
         Some(t) if (t - 1e-3).abs() > 1e-15 => format!("minimize --tol-f {t}"),
         _ => "minimize".into(),
+    };
+    if summary["halted"].as_bool() == Some(false) {
+        name += &format!(
+            " unhalted at {} evaluations (residual {:.3})",
+            summary["evaluations"].as_u64().unwrap_or(0),
+            summary["residual"].as_f64().unwrap_or(f64::NAN)
+        );
     }
+    name
+}
+
+/// Whether a finished system's jam stopped at a budget without the halt and this run's budget
+/// (`None`: the minimiser's own bound) lets it go on.
+fn goes_on(r: &SystemResult, budget: Option<u64>) -> bool {
+    !r.halted && budget.map_or(true, |b| b > r.evaluations)
 }
 
 /// The jammed state of a finished system, `dir/jam/final.data`, with its rattler flags (for a
