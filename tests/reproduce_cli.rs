@@ -262,16 +262,16 @@ fn a_jam_stopped_at_its_budget_is_analysed_unhalted_and_goes_on_later() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("rep");
     let o = out.display().to_string();
-    let budget = ["reproduce", "--quick", "--dim", "3", "--cage-sweeps", "0"];
+    let common = ["reproduce", "--quick", "--dim", "3", "--cage-sweeps", "0"];
     // 300 evaluations from φ = 0.3 leave no backbone to analyse: refused, with the fix
-    let early = powerjam(&[&budget[..], &["--max-evaluations", "300", "--out", &o]].concat());
+    let early = powerjam(&[&common[..], &["--max-evaluations", "300", "--out", &o]].concat());
     let err = String::from_utf8_lossy(&early.stderr);
     assert!(!early.status.success(), "{err}");
     assert!(
         err.contains("is a rattler (300 evaluations") && err.contains("raise --max-evaluations"),
         "{err}"
     );
-    let run = powerjam(&[&budget[..], &["--max-evaluations", "10000", "--out", &o]].concat());
+    let run = powerjam(&[&common[..], &["--max-evaluations", "10000", "--out", &o]].concat());
     let err = String::from_utf8_lossy(&run.stderr);
     assert!(run.status.success(), "{err}");
     let (shead, srows) = table(&out.join("systems.csv"));
@@ -302,13 +302,13 @@ fn a_jam_stopped_at_its_budget_is_analysed_unhalted_and_goes_on_later() {
         .all(|r| r[10] == "pending"));
 
     // the same budget again: nothing to do
-    let same = powerjam(&[&budget[..], &["--max-evaluations", "10000", "--out", &o]].concat());
+    let same = powerjam(&[&common[..], &["--max-evaluations", "10000", "--out", &o]].concat());
     let err = String::from_utf8_lossy(&same.stderr);
     assert!(same.status.success(), "{err}");
     assert_eq!(err.matches("done earlier (").count(), 2, "{err}");
 
     // without the budget both jams go on from their checkpoints to the halt
-    let on = powerjam(&[&budget[..], &["--out", &o]].concat());
+    let on = powerjam(&[&common[..], &["--out", &o]].concat());
     let err = String::from_utf8_lossy(&on.stderr);
     assert!(on.status.success(), "{err}");
     assert_eq!(err.matches("its jam goes on").count(), 2, "{err}");
@@ -329,7 +329,7 @@ fn a_jam_stopped_at_its_budget_is_analysed_unhalted_and_goes_on_later() {
     }
 
     // a jam that halted is finished whatever the budget
-    let after = powerjam(&[&budget[..], &["--max-evaluations", "300", "--out", &o]].concat());
+    let after = powerjam(&[&common[..], &["--max-evaluations", "300", "--out", &o]].concat());
     let err = String::from_utf8_lossy(&after.stderr);
     assert!(after.status.success(), "{err}");
     assert_eq!(err.matches("done earlier (").count(), 2, "{err}");

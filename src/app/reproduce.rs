@@ -584,14 +584,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let idle = args.tables_only || args.dim.is_some_and(|d| d as usize != s.d);
         let earlier = finished(&args.output, s)?;
         let stale = |r: &SystemResult| r.cages.as_ref().map_or(0, |c| c.sweeps) != args.cage_sweeps;
+        let resumes = earlier
+            .as_ref()
+            .is_some_and(|r| goes_on(r, args.max_evaluations));
         let (r, ran) = match earlier {
-            Some(r) if idle || (!stale(&r) && !goes_on(&r, args.max_evaluations)) => {
+            Some(r) if idle || (!stale(&r) && !resumes) => {
                 eprintln!("{tag}: done earlier ({})", done.display());
                 (r, false)
             }
-            Some(r)
-                if !goes_on(&r, args.max_evaluations) && dir.join("jam/final.data").is_file() =>
-            {
+            Some(r) if !resumes && dir.join("jam/final.data").is_file() => {
                 eprintln!(
                     "{tag}: done earlier; the cage stage ({} sweeps) is new",
                     args.cage_sweeps
@@ -623,10 +624,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 continue;
             }
             earlier => {
-                if let Some(r) = earlier
-                    .as_ref()
-                    .filter(|r| goes_on(r, args.max_evaluations))
-                {
+                if let Some(r) = earlier.as_ref().filter(|_| resumes) {
                     eprintln!(
                         "{tag}: stopped earlier without the halt at {} evaluations (residual \
                          {:.3}); its jam goes on",
